@@ -1,0 +1,50 @@
+# Two commands do everything on a fresh machine (Python 3.11): `make demo` and `make test`.
+# Each step leaves a stamp, so a second run reinstalls and rebuilds nothing that is in place.
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+INSTALLED := $(VENV)/.installed
+WS := ros2_ws
+BUILT := $(WS)/install/.built
+SOURCES := $(shell find src config -type f \( -name '*.py' -o -name '*.xml' -o -name '*.cfg' -o -name '*.yaml' \) -not -path '*/__pycache__/*')
+SCENARIO ?= config/scenarios/paper_mu0.yaml
+PYTEST_ARGS ?=
+
+.PHONY: setup build demo sweep test test-slow lint bench clean
+
+setup: $(BUILT)
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+$(INSTALLED): requirements.txt constraints.txt | $(BIN)/python
+	$(BIN)/python -m pip install --disable-pip-version-check -q -r requirements.txt -c constraints.txt
+	touch $@
+
+$(BUILT): $(INSTALLED) $(SOURCES)
+	cd $(WS) && ../$(BIN)/colcon build --event-handlers console_cdirect- summary-
+	touch $@
+
+build: $(BUILT)
+
+demo: $(BUILT)
+	source $(WS)/install/setup.bash && $(BIN)/python -m mpc3_monitor.scenario $(SCENARIO)
+
+sweep: $(BUILT)
+	source $(WS)/install/setup.bash && $(BIN)/python -m mpc3_monitor.sweep
+
+lint: $(INSTALLED)
+	$(BIN)/ruff check .
+
+test: $(BUILT) lint
+	source $(WS)/install/setup.bash && $(BIN)/python -m pytest $(PYTEST_ARGS)
+
+test-slow: $(BUILT)
+	source $(WS)/install/setup.bash && $(BIN)/python -m pytest -m slow --run-slow $(PYTEST_ARGS)
+
+bench: $(BUILT)
+	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(WS)/build $(WS)/install $(WS)/log

@@ -1,0 +1,102 @@
+"""Shared fixtures: source-tree imports, per-test ROS 2 isolation, a colcon-built workspace, bounded waits."""
+
+from __future__ import annotations
+
+import itertools
+import os
+import shutil
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+for _pkg in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"):
+    sys.path.insert(0, str(REPO / "src" / _pkg))
+sys.path.insert(0, str(REPO / "tests"))
+
+from mpc3_monitor.ros2run import workspace_env  # noqa: E402
+
+_domain_counter = itertools.count()
+
+
+def pytest_addoption(parser):
+    parser.addoption("--run-slow", action="store_true", default=False, help="also run tests marked slow")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--run-slow"):
+        return
+    skip = pytest.mark.skip(reason="slow: run with `make test-slow`")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip)
+
+
+def next_domain_id() -> int:
+    """A ROS_DOMAIN_ID no other test of this session (or, very likely, of another session) uses at once."""
+    return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+
+
+@pytest.fixture
+def ros_domain(monkeypatch) -> int:
+    """Isolate this test's DDS traffic: a fresh domain id, discovery limited to this machine."""
+    domain = next_domain_id()
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY", raising=False)
+    return domain
+
+
+@pytest.fixture
+def rclpy_context(ros_domain):
+    """An rclpy Context on this test's domain, shut down after the test."""
+    import rclpy
+
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=ros_domain)
+    yield context
+    if context.ok():
+        rclpy.shutdown(context=context)
+
+
+@pytest.fixture(scope="session")
+def workspace(tmp_path_factory) -> Path:
+    """colcon-build the three packages into a temporary folder once per session; returns its install dir."""
+    root = tmp_path_factory.mktemp("ws")
+    colcon = shutil.which("colcon", path=str(Path(sys.executable).parent)) or shutil.which("colcon")
+    assert colcon, "colcon not found: run `make test` (it installs the pinned tools)"
+    result = subprocess.run(
+        [colcon, "build", "--base-paths", str(REPO / "src"), "--build-base", str(root / "build"),
+         "--install-base", str(root / "install"), "--event-handlers", "console_cdirect-"],
+        cwd=root, capture_output=True, text=True, timeout=600,
+    )
+    assert result.returncode == 0, f"colcon build failed:\n{result.stdout}\n{result.stderr}"
+    return root / "install"
+
+
+@pytest.fixture
+def node_env(workspace, ros_domain) -> dict[str, str]:
+    """Environment for node processes: the built workspace sourced, this test's domain, unbuffered output."""
+    env = workspace_env(workspace)
+    env["ROS_DOMAIN_ID"] = str(ros_domain)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env["PYTHONUNBUFFERED"] = "1"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[float], None] | None = None,
+             what: str = "condition") -> None:
+    """Poll `condition` until true, spinning `spin(step)` (an executor's spin_once) between polls; fail after timeout."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+        if spin is not None:
+            spin(0.05)
+        else:
+            time.sleep(0.02)
