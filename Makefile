@@ -23,7 +23,7 @@ $(INSTALLED): requirements.txt constraints.txt | $(BIN)/python
 	touch $@
 
 $(BUILT): $(INSTALLED) $(SOURCES)
-	cd $(WS) && ../$(BIN)/colcon build --event-handlers console_cdirect- summary-
+	cd $(WS) && ../$(BIN)/colcon build --event-handlers console_direct- summary-
 	touch $@
 
 build: $(BUILT)

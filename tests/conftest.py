@@ -71,7 +71,7 @@ def workspace(tmp_path_factory) -> Path:
     assert colcon, "colcon not found: run `make test` (it installs the pinned tools)"
     result = subprocess.run(
         [colcon, "build", "--base-paths", str(REPO / "src"), "--build-base", str(root / "build"),
-         "--install-base", str(root / "install"), "--event-handlers", "console_cdirect-"],
+         "--install-base", str(root / "install"), "--event-handlers", "console_direct-"],
         cwd=root, capture_output=True, text=True, timeout=600,
     )
     assert result.returncode == 0, f"colcon build failed:\n{result.stdout}\n{result.stderr}"
@@ -91,7 +91,7 @@ def node_env(workspace, ros_domain) -> dict[str, str]:
 
 def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[float], None] | None = None,
              what: str = "condition") -> None:
-    """Poll `condition` until true, spinning `spin(step)` (an executor's spin_once) between polls; fail after timeout."""
+    """Poll `condition` until true, calling `spin(step)` (an executor's spin_once) between polls; fail at timeout."""
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:

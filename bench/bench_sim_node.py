@@ -1,0 +1,110 @@
+"""Per-step overhead of the sim node in lockstep: (wall time per control step in the node, answered by a
+constant-torque replier in another process) minus (wall time per step of the bare world doing the same).
+
+    python bench/bench_sim_node.py [--steps 2400] [--network networks/straight.yaml] [--torque 0.3]
+
+Prints both rates, the ratio and the overhead in microseconds per control step. No assertions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "src" / "mpc3_sim"))
+
+
+def replier(steps: int, torque: float) -> None:
+    """Answer every /joint_states with constant torques; print sim seconds per wall second over `steps`."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+
+    from mpc3_sim.sim_node import STREAM_QOS
+
+    rclpy.init()
+    node = rclpy.create_node("bench_replier")
+    pub = node.create_publisher(JointState, "/mpc3/track_torque_command", STREAM_QOS)
+    reply = JointState(name=["track_a", "track_b", "track_c"], effort=[torque] * 3)
+    seen = {"n": 0, "t0": None, "s0": 0.0, "t1": None, "s1": 0.0}
+
+    def on_state(msg: JointState) -> None:
+        reply.header.stamp = msg.header.stamp
+        pub.publish(reply)
+        seen["n"] += 1
+        t_sim = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        if seen["n"] == 100:
+            seen["t0"], seen["s0"] = time.perf_counter(), t_sim
+        elif seen["n"] == 100 + steps:
+            seen["t1"], seen["s1"] = time.perf_counter(), t_sim
+
+    node.create_subscription(JointState, "/joint_states", on_state, STREAM_QOS)
+    ex = SingleThreadedExecutor()
+    ex.add_node(node)
+    while seen["t1"] is None:
+        ex.spin_once(timeout_sec=1.0)
+    wall = seen["t1"] - seen["t0"]
+    print(f"{steps / wall:.1f} {(seen['s1'] - seen['s0']) / wall:.3f}")
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def bare_world(network: str, steps: int, torque: float, control_rate: float) -> float:
+    """Control steps per wall second of world.step + joint_state alone (same substeps as the node)."""
+    from mpc3_sim.sim_node import build_world
+    from mpc3_sim.sim_params import SPECS, validate
+
+    values = {s.name: s.default for s in SPECS}
+    values.update(network_config=network, control_rate_hz=control_rate)
+    params, problems = validate(values)
+    assert params is not None, problems
+    world, _, _ = build_world(params)
+    for _ in range(100):
+        world.step([torque] * 3, params.substeps)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        world.step([torque] * 3, params.substeps)
+        world.joint_state()
+    rate = steps / (time.perf_counter() - t0)
+    world.close()
+    return rate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--steps", type=int, default=2400)
+    ap.add_argument("--network", default="networks/straight.yaml")
+    ap.add_argument("--torque", type=float, default=0.3)
+    ap.add_argument("--control-rate", type=float, default=240.0)
+    ap.add_argument("--replier", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.replier:
+        replier(args.steps, args.torque)
+        return
+    env = dict(os.environ, ROS_DOMAIN_ID=str(90 + os.getpid() % 10), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=os.pathsep.join([str(REPO / "src" / "mpc3_sim"), os.environ.get("PYTHONPATH", "")]))
+    sim = subprocess.Popen([sys.executable, "-m", "mpc3_sim.sim_node", "--ros-args", "-p",
+                            f"network_config:={args.network}", "-p", f"control_rate_hz:={args.control_rate}"],
+                           env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        out = subprocess.run([sys.executable, __file__, "--replier", "--steps", str(args.steps), "--torque",
+                              str(args.torque)], env=env, capture_output=True, text=True, timeout=600)
+    finally:
+        sim.terminate()
+        sim.wait(20)
+    steps_per_s, factor = (float(x) for x in out.stdout.split())
+    bare = bare_world(args.network, args.steps, args.torque, args.control_rate)
+    overhead_us = (1.0 / steps_per_s - 1.0 / bare) * 1e6
+    print(f"node+replier: {steps_per_s:.0f} control steps/s ({factor:.2f}x real time)")
+    print(f"bare world:   {bare:.0f} control steps/s")
+    print(f"ratio bare/node = {bare / steps_per_s:.2f}; overhead {overhead_us:.0f} us per control step "
+          f"(DDS round trip, messages, decimated topics)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,27 @@
+# Parameters of `ros2 run mpc3_differential differential_node` (node name mpc3_differential).
+# The paper's 3-OOD: worm k = 20, output ratio j = 2, input held at 120 rpm (12.566 rad/s, sent on
+# /mpc3/motor/command), so 12 rpm = 50.27 mm/s at the tracks under equal loads. Units SI (REP 103).
+mpc3_differential:
+  ros__parameters:
+    use_sim_time: true
+    drivetrain: ood3                  # ood3 | rigid | mrinspect | predefined (read-only at run time)
+    k: 20.0                           # input shaft / 2-OD ring gears R1..R3 (worm)
+    j: 2.0                            # outputs O1..O3 turn j times the 2-ID ring gears R4..R6
+    side_gear_inertia: 5.0e-7         # kg m^2, each side gear S1..S12 (20 mm, 10 g bevel gear)
+    ring_inertia: 0.0                 # kg m^2, each ring gear R1..R6 (neglected, as in the paper)
+    output_inertia: 0.0               # kg m^2, each output gear (the track's own inertia is in the sim)
+    input_inertia: 0.0                # kg m^2, motor rotor + worm (neglected)
+    motor_torque_limit: 0.25          # N m at the input shaft (2.5 N m at the tracks through k/j)
+    max_speed: 20.0                   # rad/s, |setpoint| limit
+    max_acceleration: 60.0            # rad/s^2: 0 -> 120 rpm in 0.21 s
+    servo_kp: 0.0072                  # N m s/rad
+    servo_ki: 0.072                   # N m/rad
+    acceleration_filter_time_constant: 0.01   # s
+    rigid_stiffness: 10.0             # N m/rad, rigid drivetrain track-to-shaft coupling
+    rigid_damping: 0.2                # N m s/rad
+    rigid_shaft_inertia: 0.0005       # kg m^2
+    track_radius: 0.04                # m, D_s / 2 = 80 mm / 2
+    design_orientation_deg: 0.0       # predefined: bend speeds computed for this orientation
+    network_config: networks/paper.yaml
+    command_timeout: 2.0              # s (wall clock) without a command -> hold zero speed; 0 = never
+    state_publish_divider: 1          # publish /mpc3/motor/state and gear_speeds every Nth step

@@ -1,0 +1,40 @@
+# The Modular Pipe Climber-III (Kumar et al.) as the PyBullet model builds it. SI units: m, kg, N, s.
+# Values the paper gives: L_R = 200 mm, sprocket diameter D_s = 80 mm, 3 rollers per track (its Adams model),
+# max module compression 16 mm, preload compression 1.25 mm in its pipe (inner radius 137.9 mm).
+# Derived or chosen values say why. Total mass 1.6 + 3 x 0.2 = 2.2 kg.
+robot:
+  name: mpc3
+  body:
+    length: 0.200            # L_R (paper)
+    width: 0.100             # chosen: clears the wall by 38 mm at the corners of the square section
+    mass: 1.6                # kg: frame, motor, 3-OOD gear train
+  module:
+    carriage_mass: 0.02      # kg: sliding linkages between the springs and the tilt pivot
+    frame_mass: 0.02         # kg: track side plates
+    # Track surface 139.15 mm from the axis when fully extended: 1.25 mm preload compression in the
+    # 137.9 mm pipe (paper).
+    extended_contact_radius: 0.13915
+    spring:
+      # Traction: 2.2 kg climbing a vertical pipe needs 3 mu N > m g, N > 8.0 N per track at mu = 0.9.
+      # Springs mounted with a pre-tension: N = F0 + k x = 16 + 2800 x 0.00125 = 19.5 N per track (2.4x margin);
+      # +4.2 N for the 1.5 mm extra compression the paper reports in the bends; 60.8 N at the 16 mm stop.
+      # k = 2.8 N/mm: a soft spring keeps contact-force error near 1% (pybullet-notes).
+      stiffness: 2800.0
+      pretension: 16.0
+      damping: 20.0          # N s/m: about 0.4 of critical for a 0.2 kg module on 2.8 N/mm
+      max_compression: 0.016 # paper; tilt limit derived from it: atan(16 mm / 160 mm roller span) = 5.71 deg
+      tilt_damping: 0.1      # N m s/rad
+    track:
+      roller_count: 3        # the paper's Adams simplification (10 contact regions reduced to 3)
+      roller_radius: 0.040   # = D_s / 2, so roller surface speed = track speed
+      roller_spacing: 0.080  # roller centres at -80 / 0 / +80 mm along the axis
+      roller_mass: 0.05
+      roller_inertia: 5.0e-4 # kg m^2: the track belt's inertia reflected to a roller (3e-5 misbehaves)
+      sprocket_radius: 0.040 # D_s / 2 (paper)
+      sprocket_mass: 0.01
+      sprocket_inertia: 1.0e-3
+      friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
+      # A track is stiff along its length but its links slide across the sprocket teeth and guide rollers:
+      # the sideways friction it can transmit is a fraction of the along-track one (see docs/sim_physics.md).
+      lateral_friction_ratio: 0.1
+  wall_friction: 1.0         # steel pipe wall outside the network's friction patches

@@ -1,0 +1,294 @@
+"""rclpy shell of the drivetrain: `ros2 run mpc3_differential differential_node`.
+
+Answers every /joint_states with exactly one /mpc3/track_torque_command carrying the same stamp (the simulator
+waits for it in lockstep), follows /mpc3/motor/command with the motor, and reports /mpc3/motor/state,
+/mpc3/differential/gear_speeds and /diagnostics. All mechanics live in the pure modules of this package.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray
+
+from .drivetrains import TRACKS, Drivetrain, PredefinedDrivetrain, kim_schedule, make_drivetrain
+from .params import SPEC, SPECS, ParamSpec, check, drivetrain_params
+
+WARN_PERIOD = 5.0  # s between repeats of one kind of warning
+RELIABLE_10 = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+
+
+class StartupError(Exception):
+    """A parameter or config that makes the node unusable: one line, exit code 2."""
+
+
+def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    text = f"{spec.description}; allowed: {spec.allowed()}"
+    if not spec.runtime:
+        text += "; read-only at run time"
+    d = ParameterDescriptor(description=text, read_only=not spec.runtime)
+    if spec.kind is float:
+        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
+    elif spec.kind is int:
+        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    return d
+
+
+class DifferentialNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("mpc3_differential", **kwargs)
+        self.values: dict[str, object] = {}
+        for spec in SPECS:
+            try:
+                value = self.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
+            except ParameterException as exc:
+                reason = str(exc).removesuffix(f": {spec.name}")
+                raise StartupError(f"parameter '{spec.name}': {reason}; allowed: {spec.allowed()}") from None
+            reason = check(spec.name, value)
+            if reason:
+                raise StartupError(f"parameter '{spec.name}': {reason}")
+            self.values[spec.name] = value
+        self.drivetrain = self._build_drivetrain()
+
+        self._torque_msg = JointState(name=list(TRACKS))
+        self._motor_msg = JointState(name=["input_shaft"])
+        self._gear_msg = JointState()
+        self._w = np.zeros(3)
+        self._names_key: list[str] | None = None
+        self._track_index: tuple[int, int, int] | None = None
+        self._last_stamp: float | None = None
+        self._steps = 0
+        self._resets = 0
+        self._missing = 0
+        self._refused = 0
+        self._clamped = 0
+        self._command = 0.0
+        self._command_time: float | None = None
+        self._divider = int(self.values["state_publish_divider"])
+        self._timeout = float(self.values["command_timeout"])
+
+        self._torque_pub = self.create_publisher(JointState, "/mpc3/track_torque_command", RELIABLE_10)
+        self._motor_pub = self.create_publisher(JointState, "/mpc3/motor/state", RELIABLE_10)
+        self._gear_pub = self.create_publisher(JointState, "/mpc3/differential/gear_speeds", RELIABLE_10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE_10)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE_10)
+        self.create_subscription(Float64, "/mpc3/motor/command", self._on_command, RELIABLE_10)
+        if isinstance(self.drivetrain, PredefinedDrivetrain):
+            self.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, RELIABLE_10)
+        self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.get_logger().info(f"drivetrain {self.drivetrain.name} ready")
+
+    def _build_drivetrain(self) -> Drivetrain:
+        name = str(self.values["drivetrain"])
+        params = drivetrain_params(self.values)
+        schedule = None
+        if name == "predefined":
+            path = str(self.values["network_config"])
+            try:
+                schedule = kim_schedule(path, params.design_orientation)
+            except ImportError as exc:
+                raise StartupError(f"parameter 'network_config': cannot compute the bend speeds: {exc}") from None
+            except Exception as exc:  # ConfigError (one line per problem) or a file error
+                first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+                raise StartupError(f"parameter 'network_config' ({path}): {first}") from None
+        try:
+            return make_drivetrain(name, params, schedule)
+        except ValueError as exc:
+            raise StartupError(f"drivetrain '{name}': {exc}") from None
+
+    # --- callbacks (hot path: /joint_states) --------------------------------------------------------------
+    def _on_joint_states(self, msg: JointState) -> None:
+        names = msg.name
+        if names != self._names_key:
+            self._names_key = list(names)
+            try:
+                self._track_index = tuple(names.index(t) for t in TRACKS)  # type: ignore[assignment]
+            except ValueError:
+                self._track_index = None
+        idx = self._track_index
+        vel = msg.velocity
+        if idx is None or len(vel) <= max(idx):
+            self._missing += 1
+            self.get_logger().warning(
+                f"/joint_states without velocities of {', '.join(TRACKS)}: no torque reply",
+                throttle_duration_sec=WARN_PERIOD)
+            return
+        w = self._w
+        w[0], w[1], w[2] = vel[idx[0]], vel[idx[1]], vel[idx[2]]
+        stamp = msg.header.stamp
+        t = stamp.sec + 1e-9 * stamp.nanosec
+        out = self._torque_msg
+        out.header.stamp = stamp
+        if not (math.isfinite(w[0]) and math.isfinite(w[1]) and math.isfinite(w[2])):
+            self.get_logger().warning(f"/joint_states track velocities not finite {w.tolist()}: zero torques",
+                                      throttle_duration_sec=WARN_PERIOD)
+            out.effort = [0.0, 0.0, 0.0]
+            out.velocity = [0.0, 0.0, 0.0]
+            self._torque_pub.publish(out)
+            return
+        last = self._last_stamp
+        if last is None:
+            dt = 0.0
+        elif t < last:
+            self.drivetrain.reset()
+            self._resets += 1
+            dt = 0.0
+        else:
+            dt = t - last
+        self._last_stamp = t
+        torques = self.drivetrain.step(w, self._current_command(), dt)
+        out.effort = torques.tolist()
+        out.velocity = self.drivetrain.output_speed_estimate.tolist()
+        self._torque_pub.publish(out)
+        self._steps += 1
+        if self._steps % self._divider == 0:
+            self._publish_state(stamp)
+
+    def _current_command(self) -> float:
+        if self._command_time is None:
+            return 0.0
+        if self._timeout > 0.0 and time.monotonic() - self._command_time > self._timeout:
+            return 0.0
+        return self._command
+
+    def _publish_state(self, stamp) -> None:
+        m = self.drivetrain.motor_state
+        msg = self._motor_msg
+        msg.header.stamp = stamp
+        msg.position = [m.position]
+        msg.velocity = [m.velocity]
+        msg.effort = [m.effort]
+        self._motor_pub.publish(msg)
+        report = self.drivetrain.gear_report()
+        g = self._gear_msg
+        g.header.stamp = stamp
+        g.name = list(report.names)
+        g.velocity = report.speeds.tolist()
+        g.effort = report.torques.tolist()
+        self._gear_pub.publish(g)
+
+    def _on_command(self, msg: Float64) -> None:
+        value = msg.data
+        if not math.isfinite(value):
+            self._refused += 1
+            self.get_logger().warning(f"motor command {value!r} refused: not finite; keeping {self._command:g} rad/s",
+                                      throttle_duration_sec=WARN_PERIOD)
+            return
+        limit = float(self.values["max_speed"])
+        if abs(value) > limit:
+            self._clamped += 1
+            self.get_logger().warning(f"motor command {value:g} rad/s beyond max_speed {limit:g}: clamped",
+                                      throttle_duration_sec=WARN_PERIOD)
+            value = math.copysign(limit, value)
+        self._command = value
+        self._command_time = time.monotonic()
+
+    def _on_progress(self, msg: Float64MultiArray) -> None:
+        if len(msg.data) < 1 or not math.isfinite(msg.data[0]):
+            self.get_logger().warning("/mpc3/progress without a finite data[0] (s): ignored",
+                                      throttle_duration_sec=WARN_PERIOD)
+            return
+        assert isinstance(self.drivetrain, PredefinedDrivetrain)
+        self.drivetrain.set_arc_length(float(msg.data[0]))
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        new = dict(self.values)
+        for p in parameters:
+            spec = SPEC.get(p.name)
+            if spec is None:
+                continue
+            if not spec.runtime:
+                return SetParametersResult(successful=False,
+                                           reason=f"{p.name} cannot change while running: restart the node")
+            reason = check(p.name, p.value)
+            if reason:
+                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+            new[p.name] = p.value
+        self.values = new
+        self._divider = int(new["state_publish_divider"])
+        self._timeout = float(new["command_timeout"])
+        self.drivetrain.retune(drivetrain_params(new))
+        return SetParametersResult(successful=True)
+
+    def _publish_diagnostics(self) -> None:
+        status = DiagnosticStatus(name="mpc3_differential: drivetrain", hardware_id="mpc3_differential")
+        m = self.drivetrain.motor_state
+        age = math.inf if self._command_time is None else time.monotonic() - self._command_time
+        stale = self._timeout > 0.0 and age > self._timeout
+        if self._steps == 0:
+            status.level, status.message = DiagnosticStatus.WARN, "no /joint_states yet"
+        elif stale:
+            status.level, status.message = DiagnosticStatus.WARN, "no recent motor command: holding zero speed"
+        elif m.saturated:
+            status.level, status.message = DiagnosticStatus.WARN, "motor torque saturated"
+        else:
+            status.level, status.message = DiagnosticStatus.OK, "ok"
+        pairs = {
+            "drivetrain": self.drivetrain.name,
+            "command (rad/s)": f"{self._command:.6g}",
+            "command age (s)": "never" if self._command_time is None else f"{age:.3f}",
+            "setpoint (rad/s)": f"{m.setpoint:.6g}",
+            "input shaft speed (rad/s)": f"{m.velocity:.6g}",
+            "motor torque (N m)": f"{m.effort:.6g}",
+            "motor saturated": str(m.saturated).lower(),
+            "steps": str(self._steps),
+            "resets": str(self._resets),
+            "joint states without tracks": str(self._missing),
+            "commands refused": str(self._refused),
+            "commands clamped": str(self._clamped),
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in pairs.items()]
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(msg)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.SIGINT)
+    stop = False
+
+    def on_sigterm(signum, frame) -> None:
+        nonlocal stop
+        stop = True
+
+    signal.signal(signal.SIGTERM, on_sigterm)
+    node = None
+    code = 0
+    try:
+        try:
+            node = DifferentialNode()
+        except StartupError as exc:
+            rclpy.logging.get_logger("mpc3_differential").error(str(exc))
+            return 2
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while not stop and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

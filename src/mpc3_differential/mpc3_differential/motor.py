@@ -1,0 +1,109 @@
+"""The input-shaft motor: a speed servo (PI with anti-windup) and a torque limit, fed by a separate setpoint limiter.
+
+The servo acts on the input shaft only. In the differential drivetrains the input shaft speed is not measured
+directly: it follows from the track speeds through the gear train's constraint (omega_u = (k/j) mean(omega_O) for
+the 3-OOD).
+
+    e = omega_set - omega_u,   tau_u = sat(K_p e + x),   dx/dt = K_i e  (held while it would deepen saturation)
+
+Default gains: the input shaft sees the tracks' inertia reflected through the gears, J_u = (j/k)^2 sum(J_track +
+m r^2 / 3) = 4.5e-5 kg m^2 (three 1.5e-3 kg m^2 tracks in air) to 8e-5 kg m^2 (with the 2.2 kg robot on them).
+K_p = 7.2e-3 N m s/rad and K_i = 0.072 N m/rad place the closed loop J s^2 + K_p s + K_i at omega_n = 30 rad/s,
+zeta = 1.5 for J = 8e-5 (omega_n = 40 rad/s, zeta = 2 for 4.5e-5): overdamped, no oscillation. Following the
+0.21 s acceleration ramp of the limiter it overshoots by 0-4 % once and settles within 2 % in 0.24-0.31 s (see
+tests/test_motor.py). Discrete stability needs K_p dt / J_u < 2: dt < 12.5 ms.
+Torque limit 0.25 N m: 2.5 N m at the tracks through k/j = 10, about 2.8 times the 0.86 N m a 2.2 kg robot needs to
+climb a vertical pipe on 40 mm sprockets.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .speed_limiter import SpeedLimiter
+
+DEFAULT_KP = 7.2e-3         # N m s/rad
+DEFAULT_KI = 0.072          # N m/rad
+DEFAULT_TORQUE_LIMIT = 0.25  # N m
+DEFAULT_MAX_SPEED = 20.0    # rad/s (191 rpm)
+DEFAULT_MAX_ACCELERATION = 60.0  # rad/s^2: 0 -> 120 rpm in 0.21 s
+PAPER_INPUT_SPEED = 4.0 * math.pi  # 120 rpm
+
+
+@dataclass
+class SpeedServo:
+    """PI speed controller with a symmetric output limit; anti-windup: the integral stops at the limit."""
+
+    kp: float
+    ki: float
+    torque_limit: float
+    integral: float = 0.0
+    saturated: bool = False
+
+    def update(self, setpoint: float, speed: float, dt: float) -> float:
+        """Torque (N m) for this step; dt = 0 updates nothing but the proportional part."""
+        error = setpoint - speed
+        limit = self.torque_limit
+        p_term = self.kp * error
+        candidate = self.integral + self.ki * error * dt
+        # Anti-windup: integrate no further than the point where the output reaches its limit.
+        if candidate > self.integral:
+            candidate = min(candidate, max(self.integral, limit - p_term))
+        else:
+            candidate = max(candidate, min(self.integral, -limit - p_term))
+        self.integral = min(max(candidate, -limit), limit)
+        unsat = p_term + self.integral
+        torque = min(max(unsat, -limit), limit)
+        self.saturated = abs(unsat) >= limit * (1.0 - 1e-9)  # at the limit or beyond it
+        return torque
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.saturated = False
+
+
+@dataclass
+class MotorState:
+    position: float = 0.0   # rad, the input shaft angle (integrated)
+    velocity: float = 0.0   # rad/s
+    effort: float = 0.0     # N m, motor torque
+    setpoint: float = 0.0   # rad/s, the limited setpoint the servo followed
+    saturated: bool = False
+
+
+@dataclass
+class Motor:
+    """Setpoint limiter -> PI servo -> torque limit, on one shaft."""
+
+    limiter: SpeedLimiter
+    servo: SpeedServo
+    state: MotorState = field(default_factory=MotorState)
+
+    @classmethod
+    def create(cls, kp: float = DEFAULT_KP, ki: float = DEFAULT_KI, torque_limit: float = DEFAULT_TORQUE_LIMIT,
+               max_speed: float = DEFAULT_MAX_SPEED, max_acceleration: float = DEFAULT_MAX_ACCELERATION) -> Motor:
+        return cls(SpeedLimiter(max_speed, max_acceleration), SpeedServo(kp, ki, torque_limit))
+
+    def tune(self, kp: float, ki: float, torque_limit: float, max_speed: float, max_acceleration: float) -> None:
+        """New gains and limits while running (the servo's integral is clamped to the new limit)."""
+        self.servo.kp, self.servo.ki, self.servo.torque_limit = kp, ki, torque_limit
+        self.servo.integral = min(max(self.servo.integral, -torque_limit), torque_limit)
+        self.limiter.max_speed, self.limiter.max_acceleration = max_speed, max_acceleration
+
+    def step(self, command: float, shaft_speed: float, dt: float) -> float:
+        """Motor torque (N m) following `command` (rad/s) with the shaft at `shaft_speed`; dt in s."""
+        setpoint = self.limiter.limit(command, dt)
+        torque = self.servo.update(setpoint, shaft_speed, dt)
+        s = self.state
+        s.position += shaft_speed * dt
+        s.velocity = shaft_speed
+        s.effort = torque
+        s.setpoint = setpoint
+        s.saturated = self.servo.saturated
+        return torque
+
+    def reset(self) -> None:
+        self.limiter.reset()
+        self.servo.reset()
+        self.state = MotorState()

@@ -1,0 +1,97 @@
+"""`ros2 run mpc3_monitor analyze BAG [BAG ...]`: the paper-style tables and figures of recorded runs.
+
+A thin shell over mpc3_monitor.analysis; exit code 0 on success, 2 (one line on stderr, no traceback) for a
+missing path, an empty, foreign or incomplete bag, a bad option or an unreadable config.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+EXIT_OK, EXIT_USAGE = 0, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line and exit 2, like every other error of this tool
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text}")
+    return value
+
+
+def _positive(text: str) -> float:
+    value = _finite(text)
+    if value <= 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0: {text}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = _finite(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="analyze", description="Slip, drag and track-speed analysis of recorded MPC-III runs "
+                "(rosbag2, MCAP or sqlite3): paper-style tables (CSV, Markdown) and PNG figures.")
+    p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 bag directory (or a bare .mcap / .db3 file)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default: <bag>/analysis/; with several bags "
+                   "<common parent>/comparison/ for the comparison)")
+    p.add_argument("--no-figures", action="store_true", help="tables only")
+    p.add_argument("--quiet", action="store_true", help="no progress bar, no table on stdout")
+    p.add_argument("--network", metavar="FILE", help="network config (default: the bag's mpc3.network_config)")
+    p.add_argument("--orientation-deg", type=_finite, metavar="DEG",
+                   help="orientation mu of the theory (default: the bag's mpc3.orientation_deg)")
+    p.add_argument("--measured-mu", action="store_true",
+                   help="theory at the mu measured in /mpc3/progress at every sample")
+    p.add_argument("--robot", metavar="FILE", help="robot config, for L_R and D_s (default: the bag's)")
+    p.add_argument("--speed", type=_positive, metavar="M_PER_S",
+                   help="robot speed v of the theory (default: mean of the three track speeds)")
+    p.add_argument("--settle-margin", type=_non_negative, default=0.0, metavar="M",
+                   help="trim this much from both ends of every steady window (default 0)")
+    p.add_argument("--slip-threshold", type=_non_negative, default=0.05, metavar="RATIO",
+                   help="|slip ratio| above which a track slips or drags (default 0.05)")
+    p.add_argument("--min-normal-force", type=_non_negative, default=1.0, metavar="N",
+                   help="normal force below which a track has no contact (default 1 N)")
+    return p
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    try:
+        parsed = build_parser().parse_args(list(sys.argv[1:] if args is None else args))
+    except SystemExit as exc:  # --help (0) or a usage error (2, its one line already printed)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    if parsed.measured_mu and parsed.orientation_deg is not None:
+        print("analyze: error: --measured-mu and --orientation-deg exclude each other", file=sys.stderr)
+        return EXIT_USAGE
+    from .analysis import AnalysisError, AnalysisOptions, analyze_bags, print_report
+
+    options = AnalysisOptions(
+        network=parsed.network, orientation_deg=parsed.orientation_deg, measured_mu=parsed.measured_mu,
+        robot=parsed.robot, speed=parsed.speed, settle_margin=parsed.settle_margin,
+        slip_threshold=parsed.slip_threshold, min_normal_force=parsed.min_normal_force,
+        figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty())
+    try:
+        report = analyze_bags(parsed.bags, parsed.out, options)
+    except AnalysisError as exc:
+        print(f"analyze: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("analyze: interrupted", file=sys.stderr)
+        return 130
+    if not parsed.quiet:
+        print_report(report)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

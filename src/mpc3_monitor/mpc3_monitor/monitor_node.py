@@ -1,0 +1,458 @@
+"""rclpy shell `mpc3_monitor`: per-track slip metrics and health from the sim's topics, and a rosbag2 of the run.
+
+Every topic is discovered periodically and subscribed raw (serialized CDR): the bytes go unchanged into the bag
+(timestamp = receive time on the node's clock, i.e. sim time with use_sim_time), and the few topics the metrics
+need are deserialized from the same bytes. Diagnostics, discovery and flushing run on steady-clock timers, so
+they go on when the sim (the clock source) is dead.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from datetime import datetime
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time as TimeMsg
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock as ClockMsg
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+
+from . import metrics as m
+from .health import ERROR, OK, STALE, ContactLossWatch, PeerWatch, StallWatch, track_level
+from .monitor_params import SPECS, MonitorParams, check_value, descriptor, validate
+from .recorder import BagRecorder, RecorderError, default_bag_path, environment_custom_data, package_version
+from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
+
+TRACKS = m.TRACK_NAMES
+TRACKS_TOPIC = "/mpc3/monitor/tracks"
+METRIC_FIELDS = ("track_speed", "ground_speed", "slip_ratio", "state", "lateral_skid", "theory_speed", "ape",
+                 "normal_force")
+PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                     durability=DurabilityPolicy.VOLATILE)
+WARN_PERIOD = 2.0  # s wall between two warnings of one kind
+SPIN_TIMEOUT = 0.1  # s wall: the main loop's wait (no busy loop)
+
+
+class StartupError(Exception):
+    """A broken config file, parameter or bag path at start-up: one line, exit code 2."""
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def _stamp_s(stamp: TimeMsg) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+def git_revision() -> str:
+    """`git rev-parse HEAD` of the source tree this module lives in, or "unknown"."""
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
+                             capture_output=True, text=True, timeout=5)
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    rev = out.stdout.strip()
+    return rev if out.returncode == 0 and rev else "unknown"
+
+
+def load_theory_network(path: str) -> Any:
+    """The PipeNetwork of `path` (resolved like every config path); ConfigError when it is broken."""
+    from mpc3_sim.config import load_network, resolve_config_path
+    from mpc3_sim.geometry import PipeNetwork
+
+    return PipeNetwork.from_config(load_network(resolve_config_path(path)))
+
+
+class RateLimitedLog:
+    def __init__(self, logger, period: float = WARN_PERIOD):
+        self.logger, self.period, self.last = logger, period, {}
+
+    def warn(self, key: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self.last.get(key, -math.inf) >= self.period:
+            self.last[key] = now
+            self.logger.warning(text)
+
+
+class TrackInputs:
+    """The latest raw signals of the three tracks (NaN until received)."""
+
+    def __init__(self) -> None:
+        nan3 = lambda: np.full(3, np.nan)  # noqa: E731
+        self.omega, self.fx, self.fy, self.fz = nan3(), nan3(), nan3(), nan3()
+        self.slide_x, self.slide_y, self.ground = nan3(), nan3(), nan3()
+        self.progress: tuple[float, int, float] | None = None  # s, section, mu
+
+
+class MonitorNode(Node):
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("mpc3_monitor", **node_kwargs)
+        self.params = self._declare_and_validate()
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.log = RateLimitedLog(self.get_logger())
+        from mpc3_sim.config import ConfigError
+
+        try:
+            self.network = load_theory_network(self.params.network_config)
+        except ConfigError:
+            raise
+        except Exception as exc:  # a geometry the network cannot be built from
+            raise StartupError(f"parameter network_config: {self.params.network_config}: {_first_line(exc)}") \
+                from None
+        self.inputs = TrackInputs()
+        self.contact = [ContactLossWatch(self.params.contact_min_force, self.params.contact_loss_debounce)
+                        for _ in TRACKS]
+        self.stall = StallWatch(self.params.stall_distance, self.params.stall_time)
+        self.peers = PeerWatch(self.params.peer_timeout, time.monotonic())
+        self.motor_command = 0.0
+        self.latest: m.TrackMetrics | None = None
+        self.latest_theory = np.full(3, np.nan)
+        self.latest_ape = np.full(3, np.nan)
+        self.last_metrics_t: float | None = None
+        self.metrics_published = 0
+        self.recorder_error: str | None = None
+        self.subscriptions_: dict[str, Any] = {}
+        self.skipped_topics: dict[str, str] = {}
+        self.recorder = self._open_recorder() if self.params.record else None
+
+        self.pub_tracks = self.create_publisher(Float64MultiArray, TRACKS_TOPIC, PUB_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", PUB_QOS)
+        self.tracks_msg = Float64MultiArray()
+        self.tracks_msg.layout.dim = [
+            MultiArrayDimension(label=",".join(TRACKS), size=3, stride=3 * len(METRIC_FIELDS)),
+            MultiArrayDimension(label=",".join(METRIC_FIELDS), size=len(METRIC_FIELDS), stride=len(METRIC_FIELDS)),
+        ]
+        self.handlers: dict[str, Callable[[bytes], None]] = {
+            "/clock": self._on_clock, "/joint_states": self._on_joint_states,
+            "/mpc3/track_torque_command": self._on_torque, "/mpc3/progress": self._on_progress,
+            "/mpc3/motor/command": self._on_motor_command,
+        }
+        for i, name in enumerate(TRACKS):
+            self.handlers[f"/mpc3/{name}/contact"] = partial(self._on_contact, i)
+            self.handlers[f"/mpc3/{name}/contact_velocity"] = partial(self._on_contact_velocity, i)
+
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.timers_ = [
+            self.create_timer(self.params.diagnostics_period, self._publish_diagnostics, clock=self.steady),
+            self.create_timer(self.params.discovery_period, self._discover, clock=self.steady),
+        ]
+        if self.recorder is not None:
+            self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
+        self._discover()
+        self.get_logger().info(
+            f"monitoring; network {self.params.network_config}; "
+            + (f"recording {self.params.storage} bag {self.recorder.path}" if self.recorder else "not recording"))
+
+    # ---- set-up ---------------------------------------------------------------------------------------------
+    def _declare_and_validate(self) -> MonitorParams:
+        values: dict[str, object] = {}
+        for spec in SPECS:
+            try:
+                values[spec.name] = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+            except Exception as exc:  # rclpy raises InvalidParameterTypeException / ...ValueException
+                raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") \
+                    from None
+        params, problems = validate(values)
+        if problems:
+            name, reason = problems[0]
+            raise StartupError(f"parameter {name}: {reason}")
+        assert params is not None
+        return params
+
+    def _custom_data(self) -> dict[str, str]:
+        p = self.params
+        data = {
+            "mpc3.network_config": p.network_config, "mpc3.robot_config": p.robot_config,
+            "mpc3.orientation_deg": f"{p.orientation_deg:g}", "mpc3.drivetrain": p.drivetrain,
+            "mpc3.scenario": p.scenario, "mpc3.version": package_version("mpc3_monitor"),
+            "mpc3.git_revision": git_revision(),
+        }
+        data.update(environment_custom_data())
+        return data
+
+    def _open_recorder(self) -> BagRecorder:
+        p = self.params
+        path = Path(p.bag_path) if p.bag_path else default_bag_path(p.runs_dir, p.scenario, datetime.now())
+        if path.exists():
+            raise StartupError(f"parameter bag_path: {path} exists already (a bag is never overwritten)")
+        try:
+            return BagRecorder(path, storage=p.storage, custom_data=self._custom_data()).open()
+        except (RecorderError, OSError) as exc:
+            raise StartupError(f"parameter bag_path: {path}: {_first_line(exc)}") from None
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        spec_by_name = {s.name: s for s in SPECS}
+        for param in params:
+            spec = spec_by_name.get(param.name)
+            if spec is None:
+                continue
+            if not spec.dynamic:
+                return SetParametersResult(successful=False,
+                                           reason=f"{param.name} cannot change while the node runs")
+            reason = check_value(param.name, param.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=f"{param.name}: {reason}")
+        values = {**self.params.__dict__, **{p.name: p.value for p in params if p.name in spec_by_name}}
+        new, problems = validate(values)
+        if new is None:
+            name, reason = problems[0]
+            return SetParametersResult(successful=False, reason=f"{name}: {reason}")
+        self.params = new
+        for watch in self.contact:
+            watch.min_force, watch.debounce = new.contact_min_force, new.contact_loss_debounce
+        self.stall.distance, self.stall.window = new.stall_distance, new.stall_time
+        self.peers.timeout = new.peer_timeout
+        return SetParametersResult(successful=True)
+
+    # ---- recording ------------------------------------------------------------------------------------------
+    def _discover(self) -> None:
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscriptions_ or topic in self.skipped_topics or is_hidden(topic):
+                continue
+            if not self.recorder and topic not in self.handlers:
+                continue
+            if len(types) != 1:
+                self.log.warn(f"types:{topic}", f"not recording {topic}: several types {types}")
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # subscribers only: wait for a publisher to learn its QoS
+            self._subscribe(topic, types[0], [i.qos_profile for i in infos])
+
+    def _subscribe(self, topic: str, type_name: str, offered: list[QoSProfile]) -> None:
+        try:
+            cls = message_class(type_name)
+            if self.recorder is not None:
+                self.recorder.add_topic(topic, type_name, [to_rosbags_qos(q) for q in offered])
+        except (ImportError, RecorderError) as exc:
+            self.skipped_topics[topic] = _first_line(exc)
+            self.get_logger().warning(f"not recording {topic} ({type_name}): {_first_line(exc)}")
+            return
+        qos = subscription_qos(offered, self.params.history_depth)
+        self.subscriptions_[topic] = self.create_subscription(
+            cls, topic, partial(self._on_raw, topic, self.handlers.get(topic)), qos, raw=True)
+
+    def _on_raw(self, topic: str, handler: Callable[[bytes], None] | None, data: bytes) -> None:
+        if self.recorder is not None and self.recorder.is_open:
+            try:
+                self.recorder.write(topic, self.get_clock().now().nanoseconds, data)
+            except Exception as exc:  # a full disk must not kill the metrics
+                self.recorder_error = _first_line(exc)
+                self.log.warn("write", f"bag write failed: {self.recorder_error}")
+        if handler is not None:
+            try:
+                handler(data)
+            except Exception as exc:  # malformed input: warn, never crash
+                self.log.warn(f"handle:{topic}", f"cannot use a message on {topic}: {_first_line(exc)}")
+
+    def _flush(self) -> None:
+        if self.recorder is None or not self.recorder.is_open:
+            return
+        try:
+            self.recorder.flush()
+        except Exception as exc:
+            self.recorder_error = _first_line(exc)
+            self.log.warn("flush", f"bag flush failed: {self.recorder_error}")
+
+    def close_bag(self) -> None:
+        if self.recorder is not None and self.recorder.is_open:
+            self.recorder.close()
+            self.get_logger().info(f"bag closed: {self.recorder.path} ({self.recorder.message_count} messages)")
+
+    # ---- inputs ---------------------------------------------------------------------------------------------
+    def _sim_now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_clock(self, data: bytes) -> None:
+        msg = deserialize_message(data, ClockMsg)
+        self.peers.on_clock(time.monotonic(), msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+
+    def _on_torque(self, data: bytes) -> None:
+        self.peers.on_torque(time.monotonic())
+
+    def _on_motor_command(self, data: bytes) -> None:
+        value = deserialize_message(data, Float64).data
+        if not math.isfinite(value):
+            self.log.warn("motor", f"ignoring a non-finite motor command {value}")
+            return
+        self.motor_command = value
+
+    def _on_progress(self, data: bytes) -> None:
+        values = deserialize_message(data, Float64MultiArray).data
+        if len(values) < 3 or not all(math.isfinite(v) for v in values[:3]):
+            self.log.warn("progress", f"ignoring a malformed /mpc3/progress {list(values)[:4]}")
+            return
+        s, section, mu = float(values[0]), int(values[1]), float(values[2])
+        self.inputs.progress = (s, section, mu)
+        self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
+
+    def _on_contact(self, i: int, data: bytes) -> None:
+        msg = deserialize_message(data, WrenchStamped)
+        f = msg.wrench.force
+        self.inputs.fx[i], self.inputs.fy[i], self.inputs.fz[i] = f.x, f.y, f.z
+        self.contact[i].update(_stamp_s(msg.header.stamp), f.z)
+
+    def _on_contact_velocity(self, i: int, data: bytes) -> None:
+        msg = deserialize_message(data, TwistStamped)
+        t = msg.twist
+        self.inputs.slide_x[i], self.inputs.slide_y[i], self.inputs.ground[i] = t.linear.x, t.linear.y, t.angular.x
+
+    def _on_joint_states(self, data: bytes) -> None:
+        msg = deserialize_message(data, JointState)
+        for k, name in enumerate(msg.name):
+            if name in TRACKS and k < len(msg.velocity):
+                self.inputs.omega[TRACKS.index(name)] = msg.velocity[k]
+        t = _stamp_s(msg.header.stamp)
+        last = self.last_metrics_t
+        if last is None or t < last or t - last >= 1.0 / self.params.metrics_rate_hz - 1e-9:
+            self.last_metrics_t = t
+            self._publish_metrics()
+
+    # ---- outputs --------------------------------------------------------------------------------------------
+    def _publish_metrics(self) -> None:
+        x = self.inputs
+        thresholds = m.SlipThresholds(slip_ratio=self.params.slip_warn_threshold,
+                                      min_normal_force=self.params.contact_min_force)
+        tm = m.evaluate_tracks(x.omega, x.ground, x.slide_x, x.slide_y, x.fx, x.fy, x.fz, thresholds)
+        theory = np.full(3, np.nan)
+        if x.progress is not None and np.all(np.isfinite(tm.ground_speed)):
+            s, _, mu = x.progress
+            theory = m.theoretical_speeds(self.network, s, mu, m.reference_speed(tm.ground_speed))
+        ape = m.absolute_percentage_error(tm.ground_speed, theory)
+        self.latest, self.latest_theory, self.latest_ape = tm, theory, ape
+        rows = np.column_stack([tm.track_speed, tm.ground_speed, tm.slip, tm.state.astype(float), tm.skid_speed,
+                                theory, ape, tm.normal_force])
+        self.tracks_msg.data = rows.ravel().tolist()
+        self.pub_tracks.publish(self.tracks_msg)
+        self.metrics_published += 1
+
+    def _status(self, name: str, level: int, message: str, values: dict[str, object]) -> DiagnosticStatus:
+        return DiagnosticStatus(level=bytes([level]), name=f"mpc3_monitor: {name}", message=message,
+                                hardware_id="mpc3",
+                                values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        statuses = []
+        stalled = self.stall.stalled
+        for i, name in enumerate(TRACKS):
+            tm = self.latest
+            state = None if tm is None else int(tm.state[i])
+            slip = math.nan if tm is None else float(tm.slip[i])
+            level, message = track_level(state, slip, self.contact[i].lost, stalled)
+            values: dict[str, object] = {"slip_ratio": slip, "normal_force": float(self.inputs.fz[i]),
+                                         "state": m.ContactState(state).name.lower() if state is not None else "",
+                                         "theory_speed": float(self.latest_theory[i]),
+                                         "ape_percent": float(self.latest_ape[i]), "stalled": stalled}
+            if tm is not None:
+                values.update(track_speed=float(tm.track_speed[i]), ground_speed=float(tm.ground_speed[i]),
+                              lateral_skid=float(tm.skid_speed[i]))
+            statuses.append(self._status(name, level, message, values))
+        level, message = self.peers.differential(now)
+        statuses.append(self._status("differential", level, message, {}))
+        level, message = self.peers.sim(now)
+        statuses.append(self._status("sim", level, message, {"clock_ns": self.peers.last_clock_value}))
+        statuses.append(self._recorder_status())
+        msg = DiagnosticArray(status=statuses)
+        msg.header.stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(msg)
+
+    def _recorder_status(self) -> DiagnosticStatus:
+        if self.recorder is None:
+            return self._status("recorder", OK, "not recording", {})
+        values: dict[str, object] = {"bag": str(self.recorder.path), "storage": self.recorder.storage,
+                                     "messages": self.recorder.message_count,
+                                     "flushed": self.recorder.flushed_count}
+        values.update({f"count {t}": n for t, n in self.recorder.counts.items()})
+        values.update({f"skipped {t}": why for t, why in self.skipped_topics.items()})
+        if self.recorder_error:
+            return self._status("recorder", ERROR, f"recording failed: {self.recorder_error}", values)
+        if not self.recorder.is_open:
+            return self._status("recorder", STALE, "bag closed", values)
+        return self._status("recorder", OK, f"recording {len(self.recorder.counts)} topics", values)
+
+    @property
+    def messages_recorded(self) -> int:
+        return self.recorder.message_count if self.recorder is not None else 0
+
+
+def _text(value: object) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    return "" if value is None else str(value)
+
+
+def drain(node: MonitorNode, executor: SingleThreadedExecutor, timeout: float) -> None:
+    """Record what is still queued: spin until two waits in a row bring nothing, at most `timeout` s."""
+    deadline = time.monotonic() + timeout
+    quiet, before = 0, node.messages_recorded
+    while quiet < 2 and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+        quiet = quiet + 1 if node.messages_recorded == before else 0
+        before = node.messages_recorded
+
+
+def main(args: list[str] | None = None) -> int:
+    stop = {"requested": False}
+
+    def on_signal(signum, frame) -> None:
+        stop["requested"] = True
+
+    # Our own handlers for both signals: the loop then drains the queues and closes the bag before shutdown.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    node: MonitorNode | None = None
+    executor: SingleThreadedExecutor | None = None
+    try:
+        from mpc3_sim.config import ConfigError
+
+        try:
+            node = MonitorNode()
+        except (StartupError, ConfigError) as exc:
+            lines = str(exc).splitlines()
+            rclpy.logging.get_logger("mpc3_monitor").error(
+                lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
+            return 2
+        executor = SingleThreadedExecutor(context=node.context)
+        executor.add_node(node)
+        while not stop["requested"] and rclpy.ok():
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+        if rclpy.ok():
+            drain(node, executor, node.params.drain_timeout)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close_bag()
+            if executor is not None:
+                executor.shutdown(timeout_sec=1.0)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,170 @@
+"""The monitor node's parameters: one table (type, default, description, range, changeable at run time), their
+ParameterDescriptors, and the validation used both at start-up and by the on-set-parameters callback.
+
+Pure apart from the rcl_interfaces message types (no rclpy).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+STORAGES = ("mcap", "sqlite3")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    description: str
+    low: float | None = None        # inclusive
+    high: float | None = None       # inclusive
+    choices: tuple[str, ...] = ()
+    dynamic: bool = False           # may change while running
+    unit: str = ""
+    may_be_empty: bool = False
+
+    @property
+    def type(self) -> int:
+        if isinstance(self.default, bool):
+            return ParameterType.PARAMETER_BOOL
+        if isinstance(self.default, int):
+            return ParameterType.PARAMETER_INTEGER
+        if isinstance(self.default, float):
+            return ParameterType.PARAMETER_DOUBLE
+        return ParameterType.PARAMETER_STRING
+
+    def allowed(self) -> str:
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.low is not None and self.high is not None:
+            return f"[{self.low:g}, {self.high:g}]" + (f" {self.unit}" if self.unit else "")
+        if self.type == ParameterType.PARAMETER_STRING:
+            return "a string" if self.may_be_empty else "a non-empty string"
+        return "true or false"
+
+
+SPECS: tuple[ParamSpec, ...] = (
+    # what the metrics need
+    ParamSpec("network_config", "networks/paper.yaml",
+              "Pipe network config file for the theory speeds (absolute, relative to the cwd, or to "
+              "share/mpc3_sim/config)."),
+    ParamSpec("metrics_rate_hz", 20.0, "Rate of /mpc3/monitor/tracks in sim time (Hz).", 0.1, 1000.0,
+              dynamic=True, unit="Hz"),
+    ParamSpec("slip_warn_threshold", 0.05,
+              "|slip ratio| above this is slip (> 0) or drag (< 0) and a WARN; below it the track rolls.",
+              0.0, 2.0, dynamic=True),
+    ParamSpec("contact_min_force", 1.0, "Normal force below this (N) means the track is out of contact.",
+              0.0, 10000.0, dynamic=True, unit="N"),
+    ParamSpec("contact_loss_debounce", 0.2,
+              "A track out of contact for longer than this (s of sim time) is an ERROR.", 0.0, 3600.0,
+              dynamic=True, unit="s"),
+    ParamSpec("stall_distance", 0.005,
+              "The robot stalls when s advances less than this (m) in stall_time while the motor is commanded.",
+              0.0, 100.0, dynamic=True, unit="m"),
+    ParamSpec("stall_time", 2.0, "Window of the stall check (s of sim time).", 0.01, 3600.0, dynamic=True,
+              unit="s"),
+    ParamSpec("peer_timeout", 2.0,
+              "Wall seconds without /clock advancing (sim) or without a torque command while it advances "
+              "(differential) before that peer is an ERROR.", 0.05, 3600.0, dynamic=True, unit="s"),
+    ParamSpec("diagnostics_period", 1.0, "Wall seconds between two /diagnostics messages.", 0.01, 60.0,
+              unit="s"),
+    # what the recorder needs
+    ParamSpec("record", True, "Record every topic into a rosbag2."),
+    ParamSpec("storage", "mcap", "rosbag2 storage plugin.", choices=STORAGES),
+    ParamSpec("bag_path", "", "Bag directory to create; empty: <runs_dir>/<YYYYmmdd-HHMMSS>_<scenario>. "
+              "An existing path is refused.", may_be_empty=True),
+    ParamSpec("runs_dir", "runs", "Parent folder of default bag paths (relative to the cwd)."),
+    ParamSpec("flush_interval", 1.0,
+              "Wall seconds between two flushes of the bag (the most a SIGKILL can lose).", 0.01, 3600.0,
+              unit="s"),
+    ParamSpec("discovery_period", 0.5, "Wall seconds between two looks for new topics to record.", 0.05, 60.0,
+              unit="s"),
+    ParamSpec("history_depth", 1000, "Subscription queue depth of each recorded topic (KEEP_LAST).", 1, 100000),
+    ParamSpec("drain_timeout", 2.0,
+              "On SIGINT/SIGTERM: wall seconds at most to record what is still queued before closing the bag.",
+              0.0, 60.0, unit="s"),
+    # run description, written to the bag's custom data
+    ParamSpec("scenario", "manual", "Scenario name (bag name and custom data mpc3.scenario)."),
+    ParamSpec("robot_config", "robot.yaml", "Robot config the run used (custom data mpc3.robot_config)."),
+    ParamSpec("orientation_deg", 0.0, "Insertion orientation mu of the run (deg, custom data).", 0.0, 360.0,
+              unit="deg"),
+    ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain)."),
+)
+SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    text = spec.description if not spec.choices else f"{spec.description} Allowed: {', '.join(spec.choices)}."
+    d = ParameterDescriptor(name=spec.name, type=spec.type, description=text, read_only=False)
+    d.additional_constraints = (f"allowed: {spec.allowed()}" if spec.dynamic
+                                else "cannot change while the node runs")
+    if spec.low is not None and spec.high is not None:
+        if spec.type == ParameterType.PARAMETER_INTEGER:
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
+                                                         step=0.0)]
+    return d
+
+
+def check_value(name: str, value: object) -> str | None:
+    """None when `value` is allowed for parameter `name`, else the reason (with the allowed range)."""
+    spec = SPEC_BY_NAME.get(name)
+    if spec is None:
+        return None
+    if spec.choices:
+        return None if value in spec.choices else f"{value!r} is not {spec.allowed()}"
+    if spec.type == ParameterType.PARAMETER_STRING:
+        ok = isinstance(value, str) and (spec.may_be_empty or value.strip())
+        return None if ok else f"{value!r} is not {spec.allowed()}"
+    if spec.type == ParameterType.PARAMETER_BOOL:
+        return None if isinstance(value, bool) else f"{value!r} is not {spec.allowed()}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{value!r} is not a number"
+    v = float(value)
+    if not math.isfinite(v):
+        return f"{value!r} is not finite"
+    if (spec.low is not None and v < spec.low) or (spec.high is not None and v > spec.high):
+        return f"{value!r} is not in {spec.allowed()}"
+    return None
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    """The parameter values the node runs with (validated)."""
+
+    network_config: str
+    metrics_rate_hz: float
+    slip_warn_threshold: float
+    contact_min_force: float
+    contact_loss_debounce: float
+    stall_distance: float
+    stall_time: float
+    peer_timeout: float
+    diagnostics_period: float
+    record: bool
+    storage: str
+    bag_path: str
+    runs_dir: str
+    flush_interval: float
+    discovery_period: float
+    history_depth: int
+    drain_timeout: float
+    scenario: str
+    robot_config: str
+    orientation_deg: float
+    drivetrain: str
+
+
+def validate(values: Mapping[str, object]) -> tuple[MonitorParams | None, list[tuple[str, str]]]:
+    """MonitorParams from a complete name -> value mapping, or the (parameter, reason) problems."""
+    problems = [(n, r) for n in SPEC_BY_NAME if (r := check_value(n, values[n])) is not None]
+    if problems:
+        return None, problems
+    kwargs = {spec.name: float(values[spec.name]) if spec.type == ParameterType.PARAMETER_DOUBLE  # type: ignore
+              else values[spec.name] for spec in SPECS}
+    return MonitorParams(**kwargs), []  # type: ignore[arg-type]

@@ -1,0 +1,314 @@
+"""Scenario runner: start the three nodes as `ros2 run` would, drive the motor topic, stop, analyse the bag.
+
+    ros2 run mpc3_monitor scenario config/scenarios/paper_mu0.yaml [--drivetrain rigid] [--orientation-deg 30]
+
+The runner is an ordinary ROS 2 user of the suite: it publishes `/mpc3/motor/command` (std_msgs/Float64) as
+`ros2 topic pub` would, and watches `/clock`, `/mpc3/progress` and `/mpc3/finished`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mpc3_sim.config import ConfigError, config_dir, resolve_config_path
+from mpc3_sim.config.scenario import ScenarioConfig, load_scenario, profile_speed
+
+from .ros2run import ExecutableNotFoundError, ros2_run_command, start
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+
+
+class ScenarioFailedError(RuntimeError):
+    """The run did not reach its stop condition: a node died, the robot stalled, or time ran out."""
+
+
+@dataclass
+class RunResult:
+    scenario: str
+    bag: Path
+    out_dir: Path
+    stop_reason: str
+    sim_time: float
+    wall_time: float
+    final_s: float
+    logs: dict[str, Path] = field(default_factory=dict)
+    peak_rss_mib: dict[str, float] = field(default_factory=dict)  # VmHWM of each node just before it was stopped
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("nan")
+
+
+def _params_file(name: str) -> Path:
+    return config_dir() / "params" / f"{name}.yaml"
+
+
+def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> dict[str, list[str]]:
+    """argv of each node: its shipped params file plus the scenario's values as `-p` overrides."""
+    network = str(resolve_config_path(scenario.network))
+    robot = str(resolve_config_path(scenario.robot))
+    sim = {
+        "use_sim_time": False, "robot_config": robot, "network_config": network,
+        "orientation_deg": scenario.orientation_deg, "mode": scenario.sim.mode,
+        "physics_rate_hz": scenario.sim.physics_rate_hz, "control_rate_hz": scenario.sim.control_rate_hz,
+        "real_time_factor": scenario.sim.real_time_factor, "stop_at_end": False,
+    }
+    differential = {
+        "drivetrain": scenario.drivetrain, "network_config": network,
+        "design_orientation_deg": scenario.design_orientation_deg,
+    }
+    monitor = {
+        "bag_path": str(bag), "storage": scenario.storage, "scenario": scenario.name,
+        "orientation_deg": scenario.orientation_deg, "drivetrain": scenario.drivetrain,
+        "network_config": network, "robot_config": robot,
+    }
+    return {
+        "monitor": ros2_run_command("mpc3_monitor", "monitor_node", [_params_file("monitor")], monitor, env=env),
+        "differential": ros2_run_command("mpc3_differential", "differential_node",
+                                         [_params_file("differential")], differential, env=env),
+        "sim": ros2_run_command("mpc3_sim", "sim_node", [_params_file("sim")], sim, env=env),
+    }
+
+
+def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) -> Path:
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    base = runs_dir / f"{stamp}_{scenario.name}_{drivetrain}"
+    path, n = base, 1
+    while path.exists():
+        path, n = Path(f"{base}_{n}"), n + 1
+    return path
+
+
+class _Watcher:
+    """The runner's own ROS node: motor command publisher and progress subscriptions."""
+
+    def __init__(self, context):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from std_msgs.msg import Bool, Float64, Float64MultiArray
+
+        self.node = rclpy.create_node("mpc3_scenario_runner", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.command_pub = self.node.create_publisher(Float64, "/mpc3/motor/command", reliable)
+        self.sim_time = 0.0
+        self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
+        self.finished = False
+        self._float64 = Float64
+        self.node.create_subscription(Clock, "/clock", self._on_clock, reliable)
+        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, reliable)
+        self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
+
+    def _on_clock(self, msg) -> None:
+        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
+
+    def _on_progress(self, msg) -> None:
+        self.progress = list(msg.data)
+
+    def _on_finished(self, msg) -> None:
+        self.finished = self.finished or bool(msg.data)
+
+    def publish_command(self, speed: float) -> None:
+        self.command_pub.publish(self._float64(data=float(speed)))
+
+    def spin_once(self, timeout: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def _stop_process(proc, name: str, timeout: float = 30.0) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout)
+        except Exception:
+            proc.kill()
+            proc.wait(10)
+            raise ScenarioFailedError(f"{name} did not exit within {timeout} s of SIGINT") from None
+    return proc.returncode
+
+
+def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[str, str] | None = None,
+                 progress: bool = True, command_rate_hz: float = 20.0) -> RunResult:
+    """Run one scenario to its stop condition and return where its bag is. Raises ScenarioFailedError."""
+    import rclpy
+    from tqdm import tqdm
+
+    env = dict(os.environ if env is None else env)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env["PYTHONUNBUFFERED"] = "1"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    commands = node_commands(scenario, bag, env)
+    from mpc3_sim.config import load_network
+    from mpc3_sim.geometry import PipeNetwork
+
+    network = PipeNetwork.from_config(load_network(resolve_config_path(scenario.network)))
+    context = rclpy.Context()
+    domain = int(env.get("ROS_DOMAIN_ID", "0"))
+    rclpy.init(context=context, domain_id=domain, args=[])
+    watcher = _Watcher(context)
+    procs: dict[str, object] = {}
+    logs = {name: log_dir / f"{name}.log" for name in commands}
+    wall_start = time.monotonic()
+    bar = tqdm(total=round(network.length, 3), unit="m", desc=scenario.name, disable=not progress,
+               file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} m {postfix}")
+    stop_reason = ""
+    try:
+        for name in ("monitor", "differential", "sim"):
+            procs[name] = start(commands[name], env, logs[name])
+        last_progress_s, last_progress_t = 0.0, 0.0
+        next_command = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= next_command:
+                watcher.publish_command(profile_speed(scenario.motor, watcher.sim_time))
+                next_command = now + 1.0 / command_rate_hz
+            watcher.spin_once(0.02)
+            for name, proc in procs.items():
+                if proc.poll() is not None:
+                    raise ScenarioFailedError(
+                        f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n"
+                        + _tail(logs[name]))
+            t, s = watcher.sim_time, watcher.progress[0]
+            section = int(watcher.progress[1]) if len(watcher.progress) > 1 else 0
+            bar.n = round(min(max(s, 0.0), network.length), 3)
+            bar.set_postfix_str(f"t={t:6.2f} s section {section}", refresh=False)
+            bar.refresh()
+            if scenario.stop.at_end and watcher.finished:
+                stop_reason = "robot left the far end"
+                break
+            if t >= scenario.stop.max_sim_time:
+                stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"
+                break
+            if abs(s - last_progress_s) >= scenario.stop.stall_distance:
+                last_progress_s, last_progress_t = s, t
+            elif t - last_progress_t > scenario.stop.stall_time and profile_speed(scenario.motor, t) != 0.0:
+                raise ScenarioFailedError(
+                    f"robot stalled: s = {s:.3f} m (section {section}) did not advance "
+                    f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time (t = {t:.2f} s)")
+            if now - wall_start > scenario.stop.max_wall_time:
+                raise ScenarioFailedError(f"wall-time limit {scenario.stop.max_wall_time} s reached at t = {t:.2f} s")
+        wall = time.monotonic() - wall_start
+        final_t, final_s = watcher.sim_time, watcher.progress[0]
+        peaks = {name: peak_rss_mib(proc.pid) for name, proc in procs.items()}
+    finally:
+        bar.close()
+        errors = []
+        for name in ("sim", "differential", "monitor"):
+            if name in procs:
+                try:
+                    code = _stop_process(procs[name], name)
+                    if code != 0:
+                        errors.append(f"{name} exited with code {code}; log: {logs[name]}")
+                except ScenarioFailedError as exc:
+                    errors.append(str(exc))
+        watcher.close()
+        rclpy.shutdown(context=context)
+    if errors:
+        raise ScenarioFailedError("; ".join(errors))
+    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks)
+
+
+def peak_rss_mib(pid: int) -> float:
+    """Peak resident set size (VmHWM) of a live process, MiB; NaN if it cannot be read."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def _tail(path: Path, lines: int = 15) -> str:
+    try:
+        return "\n".join(path.read_text(errors="replace").splitlines()[-lines:])
+    except OSError:
+        return ""
+
+
+def apply_overrides(scenario: ScenarioConfig, drivetrain: str | None, orientation_deg: float | None,
+                    max_sim_time: float | None = None) -> ScenarioConfig:
+    """A copy of the scenario with CLI overrides, validated like the file was."""
+    data = scenario.model_dump()
+    if drivetrain is not None:
+        data["drivetrain"] = drivetrain
+    if orientation_deg is not None:
+        data["orientation_deg"] = orientation_deg
+    if max_sim_time is not None:
+        data["stop"]["max_sim_time"] = max_sim_time
+    name_bits = [scenario.name] + ([f"mu{orientation_deg:g}"] if orientation_deg is not None else [])
+    data["name"] = "_".join(name_bits)
+    return ScenarioConfig.model_validate(data)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="scenario", description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", help="scenario file (config/scenarios/*.yaml, or a name like paper_mu0)")
+    parser.add_argument("--drivetrain", choices=["ood3", "rigid", "mrinspect", "predefined"])
+    parser.add_argument("--orientation-deg", type=float)
+    parser.add_argument("--max-sim-time", type=float, help="override the scenario's sim-time limit (s)")
+    parser.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where bags go (default: runs/)")
+    parser.add_argument("--bag", type=Path, help="bag path (default: runs/<date>_<scenario>_<drivetrain>)")
+    parser.add_argument("--no-analysis", action="store_true", help="only record the bag")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    return parser
+
+
+def scenario_path(text: str) -> Path:
+    p = Path(text)
+    if p.suffix in (".yaml", ".yml"):
+        return resolve_config_path(p)
+    return config_dir() / "scenarios" / f"{text}.yaml"
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        scenario = load_scenario(scenario_path(args.scenario))
+        scenario = apply_overrides(scenario, args.drivetrain, args.orientation_deg, args.max_sim_time)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    bag = args.bag or default_bag_path(args.runs_dir, scenario, scenario.drivetrain)
+    if bag.exists():
+        print(f"error: {bag}: bag exists already; choose another --bag", file=sys.stderr)
+        return EXIT_USAGE
+    bag.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        result = run_scenario(scenario, bag, bag.parent / f"{bag.name}_logs", progress=not args.quiet)
+    except ExecutableNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except ScenarioFailedError as exc:
+        print(f"error: scenario {scenario.name} failed: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(f"{scenario.name}: {result.stop_reason} at t = {result.sim_time:.2f} s sim "
+          f"({result.wall_time:.1f} s wall, {result.real_time_factor:.1f}x real time), s = {result.final_s:.3f} m")
+    print(f"bag: {result.bag}")
+    if not args.no_analysis:
+        from .analysis import analyze_bags, print_report
+
+        report = analyze_bags([result.bag], result.out_dir)
+        print_report(report)
+        print(f"table and figures: {result.out_dir}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,141 @@
+"""Schema of config/networks/*.yaml (the pipe network) and load_network(path), geometry checks included."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from typing import Annotated, Literal
+
+from pydantic import Field, ValidationInfo, field_validator
+
+from .base import Finite, Length, NonNegative, Positive, StrictModel
+from .errors import ConfigError, ConfigProblem
+from .loader import load_model
+
+Vector3 = Annotated[tuple[Finite, Finite, Finite], Field(strict=False)]  # YAML lists are accepted
+
+
+def _norm(v: tuple[float, float, float]) -> float:
+    return math.sqrt(sum(c * c for c in v))
+
+
+class StartConfig(StrictModel):
+    """Pose of the centreline at s = 0: position (m), unit tangent, and the frame's normal n."""
+
+    position: Vector3 = (0.0, 0.0, 0.0)
+    direction: Vector3 = (0.0, 0.0, 1.0)
+    normal: Vector3 = (1.0, 0.0, 0.0)
+
+    @field_validator("direction")
+    @classmethod
+    def _unit_direction(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        n = _norm(v)
+        if n < 1e-9:
+            raise ValueError("direction must not be the zero vector")
+        return (v[0] / n, v[1] / n, v[2] / n)
+
+    @field_validator("normal")
+    @classmethod
+    def _orthogonal_normal(cls, v: tuple[float, float, float], info: ValidationInfo) -> tuple[float, float, float]:
+        t = info.data.get("direction")
+        if t is None:  # direction itself was invalid; that error is reported
+            return v
+        n_len = _norm(v)
+        dot = sum(a * b for a, b in zip(v, t, strict=True))
+        w = tuple(a - dot * b for a, b in zip(v, t, strict=True))
+        w_len = _norm(w)
+        if n_len < 1e-9 or w_len < 1e-6 * n_len:
+            raise ValueError(f"normal {list(v)} must not be zero or parallel to direction {list(t)}")
+        return (w[0] / w_len, w[1] / w_len, w[2] / w_len)
+
+
+class StraightConfig(StrictModel):
+    type: Literal["straight"]
+    length: Length  # m
+
+
+class BendConfig(StrictModel):
+    type: Literal["bend"]
+    angle_deg: Annotated[Positive, Field(le=360.0)]  # turned angle
+    radius: Length  # m, centreline radius R
+    plane_deg: Finite = 0.0  # turns toward cos(plane) n + sin(plane) b
+
+
+SectionConfig = Annotated[StraightConfig | BendConfig, Field(discriminator="type")]
+
+
+class FrictionPatchConfig(StrictModel):
+    """A strip of one section's wall, from_deg..to_deg about the axis (measured like mu), with its friction."""
+
+    section: Annotated[int, Field(ge=0)]
+    from_deg: Finite
+    to_deg: Finite
+    friction: NonNegative
+
+    @field_validator("to_deg")
+    @classmethod
+    def _span(cls, v: float, info: ValidationInfo) -> float:
+        start = info.data.get("from_deg")
+        if start is not None and not start < v <= start + 360.0:
+            raise ValueError(f"to_deg must be in (from_deg, from_deg + 360] = ({start}, {start + 360.0}]")
+        return v
+
+
+class NetworkConfig(StrictModel):
+    name: Annotated[str, Field(min_length=1)]
+    inner_radius: Length  # m, the pipe's inner radius = track contact radius r
+    start: StartConfig = StartConfig()
+    sections: Annotated[list[SectionConfig], Field(min_length=1)]
+    friction_patches: list[FrictionPatchConfig] = Field(default_factory=list)
+
+
+ROOT_KEY = "network"
+
+# Pydantic puts the discriminator's tag into the location (sections.1.bend.radius); the user's file has none.
+_TAG_IN_KEY = re.compile(r"(sections\[\d+\])\.(?:straight|bend)\b")
+
+
+def network_problems(cfg: NetworkConfig) -> list[ConfigProblem]:
+    """The checks a single field cannot make: bend radius > r, existing patch sections, no self-intersection."""
+    problems: list[ConfigProblem] = []
+    r = cfg.inner_radius
+    for i, sec in enumerate(cfg.sections):
+        if sec.type == "bend" and not sec.radius > r:
+            problems.append(ConfigProblem(
+                f"{ROOT_KEY}.sections[{i}].radius",
+                f"bend radius {sec.radius:g} m must exceed the pipe's inner radius {r:g} m (the wall would fold)",
+            ))
+    for k, patch in enumerate(cfg.friction_patches):
+        if patch.section >= len(cfg.sections):
+            problems.append(ConfigProblem(
+                f"{ROOT_KEY}.friction_patches[{k}].section",
+                f"no section {patch.section}: the network has sections 0..{len(cfg.sections) - 1}",
+            ))
+    if problems:
+        return problems  # a folded bend makes the intersection test meaningless
+    from ..geometry import PipeNetwork  # geometry imports nothing from here at run time; keep the layers apart
+
+    network = PipeNetwork.from_config(cfg)
+    for s1, s2, d in network.self_intersections():
+        problems.append(ConfigProblem(
+            f"{ROOT_KEY}.sections",
+            f"the pipe intersects itself: the centreline at s = {s1:.3f} m (sections[{network.section_index(s1)}])"
+            f" and at s = {s2:.3f} m (sections[{network.section_index(s2)}]) is {d:.3f} m apart, closer than"
+            f" 2 * inner_radius = {2 * r:.3f} m",
+        ))
+    return problems
+
+
+def load_network(path: str | os.PathLike[str]) -> NetworkConfig:
+    """Read and validate a network file; every problem is a ConfigError(file, key, reason)."""
+    try:
+        cfg = load_model(path, NetworkConfig, ROOT_KEY)
+    except ConfigError as exc:
+        raise ConfigError(
+            exc.file, [ConfigProblem(_TAG_IN_KEY.sub(r"\1", p.key), p.reason) for p in exc.problems]
+        ) from None
+    problems = network_problems(cfg)
+    if problems:
+        raise ConfigError(str(path), problems)
+    return cfg

@@ -1,0 +1,108 @@
+"""Schema of config/robot.yaml: the MPC-III's body, its three spring-loaded track modules and their rollers."""
+
+from __future__ import annotations
+
+import math
+import os
+
+from pydantic import Field, model_validator
+
+from .base import Length, NonNegative, Positive, StrictModel
+from .loader import load_model
+
+
+class BodyConfig(StrictModel):
+    """The central body: a box `length` long (L_R, along the pipe axis) and `width` square across."""
+
+    length: Length          # m, L_R = 0.200 in the paper
+    width: Length           # m, side of the square cross-section
+    mass: Positive          # kg
+
+
+class SpringConfig(StrictModel):
+    """The module's radial suspension: linear springs mounted with a pre-tension, F = F0 + k x (x = compression)."""
+
+    stiffness: Positive          # N/m, k of the module (all its springs together)
+    pretension: NonNegative      # N, F0: force at zero compression, held by the extended stop
+    damping: NonNegative         # N s/m, viscous friction of the sliding linkages
+    max_compression: Length      # m, the stopper (paper: 16 mm)
+    tilt_damping: NonNegative    # N m s/rad, viscous friction of the front/rear asymmetric compression
+
+
+class TrackConfig(StrictModel):
+    """One track, simplified (as in the paper's Adams model) into a row of rollers turning together."""
+
+    roller_count: int = Field(ge=2, le=9, strict=True)
+    roller_radius: Length            # m, = D_s / 2 so roller surface speed = track speed
+    roller_spacing: Length           # m, distance between neighbouring roller centres along the axis
+    roller_mass: Positive            # kg, each
+    roller_inertia: Positive         # kg m^2 about the axle (the track's inertia reflected to one roller)
+    sprocket_radius: Length          # m, D_s / 2: track speed = omega * sprocket_radius
+    sprocket_mass: Positive          # kg
+    sprocket_inertia: Positive       # kg m^2 about its axle
+    friction: Positive               # Coulomb coefficient of the track surface (combined with the wall's by product)
+    lateral_friction_ratio: float = Field(gt=0.0, le=1.0, allow_inf_nan=False, strict=False)
+    # ratio of friction across the track (along the roller axle) to friction along it: a track's sideways compliance
+
+
+class ModuleConfig(StrictModel):
+    """A track module on a radial prismatic joint (the springs) and a passive tilt joint (asymmetric compression)."""
+
+    carriage_mass: Positive            # kg, the sliding part between the springs and the tilt pivot
+    frame_mass: Positive               # kg, the track frame that carries the rollers
+    extended_contact_radius: Length    # m, distance of the track surface from the robot axis at zero compression
+    spring: SpringConfig
+    track: TrackConfig
+
+    @property
+    def roller_span(self) -> float:
+        """m, distance between the first and the last roller centres."""
+        return (self.track.roller_count - 1) * self.track.roller_spacing
+
+    @property
+    def tilt_limit(self) -> float:
+        """rad, max tilt phi: one end fully compressed (max_compression) with the other extended, over the span."""
+        return math.atan2(self.spring.max_compression, self.roller_span)
+
+    @property
+    def tilt_stiffness(self) -> float:
+        """N m/rad: the module's springs split between its two ends, k/2 each at +-span/2: k_tilt = k span^2 / 4."""
+        return self.spring.stiffness * self.roller_span**2 / 4.0
+
+    @property
+    def mass(self) -> float:
+        t = self.track
+        return self.carriage_mass + self.frame_mass + t.sprocket_mass + t.roller_count * t.roller_mass
+
+
+class RobotConfig(StrictModel):
+    """The whole robot; every length in m, mass in kg."""
+
+    name: str = Field(min_length=1, strict=True)
+    body: BodyConfig
+    module: ModuleConfig
+    wall_friction: Positive       # Coulomb coefficient of the pipe wall outside the network's friction patches
+
+    @property
+    def mass(self) -> float:
+        return self.body.mass + 3 * self.module.mass
+
+    @model_validator(mode="after")
+    def _fits_together(self) -> RobotConfig:
+        m, t = self.module, self.module.track
+        inner = m.extended_contact_radius - m.spring.max_compression - 2 * t.roller_radius
+        if inner <= 0.0:
+            raise ValueError(
+                "module.extended_contact_radius: the rollers (diameter 2 roller_radius) do not fit between the axis"
+                f" and the fully compressed track surface ({m.extended_contact_radius - m.spring.max_compression:.4f}"
+                f" m); need > {2 * t.roller_radius + m.spring.max_compression:.4f} m")
+        if m.roller_span + 2 * t.roller_radius > 2.5 * self.body.length:
+            raise ValueError("module.track: the roller row is far longer than the body (roller_span > 2.5 L_R)")
+        if t.roller_spacing < 2 * t.roller_radius * 0.999:
+            raise ValueError("module.track.roller_spacing: neighbouring rollers overlap (< 2 roller_radius)")
+        return self
+
+
+def load_robot(path: str | os.PathLike[str]) -> RobotConfig:
+    """Read and validate config/robot.yaml (top-level key `robot`)."""
+    return load_model(path, RobotConfig, root_key="robot")

@@ -1,0 +1,26 @@
+"""The laws of the module suspension (pure): pre-tensioned radial springs and their front/rear split (tilt)."""
+
+from __future__ import annotations
+
+from .config.robot import ModuleConfig
+
+
+def module_spring_force(compression: float, rate: float, module: ModuleConfig) -> float:
+    """N, force pushing the module out against the wall: F = F0 + k x + c x_dot (x = compression, m).
+
+    The springs are mounted with the pre-tension F0, which the extended stop holds at x = 0; the stops at
+    0 and max_compression are joint limits of the world, not part of this law.
+    """
+    s = module.spring
+    return s.pretension + s.stiffness * compression + s.damping * rate
+
+
+def tilt_spring_torque(tilt: float, rate: float, module: ModuleConfig) -> float:
+    """N m, torque restoring the module's tilt: the front and rear halves of the springs (k/2 each at
+    +-span/2) give tau = k span^2 / 4 * phi + c phi_dot; the pre-tension of the two halves cancels."""
+    return module.tilt_stiffness * tilt + module.spring.tilt_damping * rate
+
+
+def preload_compression(module: ModuleConfig, contact_radius: float) -> float:
+    """m, compression of a module whose track touches a wall `contact_radius` from the robot axis."""
+    return module.extended_contact_radius - contact_radius

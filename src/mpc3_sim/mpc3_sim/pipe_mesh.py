@@ -1,0 +1,111 @@
+"""Triangle mesh of a PipeNetwork's inner wall (pure numpy): rings of vertices along the centreline.
+
+Each ring is a regular polygon of `facets` sides in the cross-section plane (vertex k at angle 2 pi k / facets from
+n, right-handed about t). The vertices sit at r / cos(pi / facets) so that every flat facet lies at the inner
+radius r: a sphere touching a facet touches it at distance r from the axis. Rings every `max_step` m in straights
+and every `max_bend_angle` rad (or `max_step`, whichever is finer) in bends; section boundaries are rings. Normals
+(right-hand winding) point into the pipe, toward the axis. The entry and the exit are open.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import PipeNetwork
+
+
+@dataclass(frozen=True)
+class WallMesh:
+    """One piece of the wall: vertices (N, 3), triangles (M, 3) indexing them, its friction (None = default)."""
+
+    vertices: np.ndarray
+    indices: np.ndarray
+    friction: float | None
+
+
+def ring_arc_lengths(network: PipeNetwork, max_step: float = 0.02,
+                     max_bend_angle: float = math.radians(2.0)) -> np.ndarray:
+    """Arc lengths of the rings: every section boundary, then evenly spaced no wider than the section's step."""
+    if not (max_step > 0.0 and max_bend_angle > 0.0):
+        raise ValueError("max_step and max_bend_angle must be > 0")
+    parts = []
+    for sec in network.sections:
+        step = max_step if sec.kind == "straight" else min(max_step, sec.radius * max_bend_angle)
+        n = max(1, math.ceil(sec.length / step - 1e-9))
+        parts.append(sec.s_start + np.linspace(0.0, sec.length, n + 1)[:-1])
+    return np.concatenate([*parts, [network.length]])
+
+
+def ring_vertices(network: PipeNetwork, s_values: np.ndarray, facets: int) -> np.ndarray:
+    """(rings, facets, 3) vertex positions."""
+    rho = network.inner_radius / math.cos(math.pi / facets)
+    phi = 2.0 * math.pi * np.arange(facets) / facets
+    c, s = np.cos(phi), np.sin(phi)
+    out = np.empty((len(s_values), facets, 3))
+    for j, sv in enumerate(s_values):
+        f = network.frame_at(float(sv))
+        out[j] = f.position + rho * (c[:, None] * f.normal + s[:, None] * f.binormal)
+    return out
+
+
+def facet_centre_angles(facets: int) -> np.ndarray:
+    """rad, angle of each facet's middle (facet k spans vertex k to vertex k + 1)."""
+    return 2.0 * math.pi * (np.arange(facets) + 0.5) / facets
+
+
+def _quad_friction(network: PipeNetwork, s_values: np.ndarray, facets: int) -> list[list[float | None]]:
+    """Friction of each quad (ring j to j + 1, facet k): a patch's when the quad's middle lies in it."""
+    angles = facet_centre_angles(facets)
+    out = []
+    for j in range(len(s_values) - 1):
+        s_mid = 0.5 * (s_values[j] + s_values[j + 1])
+        out.append([network.friction_at(s_mid, float(a)) for a in angles])
+    return out
+
+
+def _triangles(quads: list[tuple[int, int]], facets: int) -> np.ndarray:
+    """Two triangles per quad (j, k), wound so that their normals point toward the axis."""
+    tris = []
+    for j, k in quads:
+        k1 = (k + 1) % facets
+        a, b, c, d = j * facets + k, j * facets + k1, (j + 1) * facets + k, (j + 1) * facets + k1
+        tris.append((a, c, b))
+        tris.append((b, c, d))
+    return np.array(tris, dtype=np.int64).reshape(-1, 3)
+
+
+def _compact(vertices: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    used, inverse = np.unique(tris.ravel(), return_inverse=True)
+    return vertices[used], inverse.reshape(-1, 3)
+
+
+def wall_meshes(network: PipeNetwork, facets: int = 48, max_step: float = 0.02,
+                max_bend_angle: float = math.radians(2.0)) -> list[WallMesh]:
+    """The wall split by friction: the default wall first (friction None), then one mesh per patch friction."""
+    if facets < 8:
+        raise ValueError("facets must be >= 8")
+    s_values = ring_arc_lengths(network, max_step, max_bend_angle)
+    verts = ring_vertices(network, s_values, facets).reshape(-1, 3)
+    groups: dict[float | None, list[tuple[int, int]]] = {None: []}
+    for j, row in enumerate(_quad_friction(network, s_values, facets)):
+        for k, mu in enumerate(row):
+            groups.setdefault(mu, []).append((j, k))
+    out = []
+    for mu, quads in groups.items():
+        if not quads:
+            continue
+        v, t = _compact(verts, _triangles(quads, facets))
+        out.append(WallMesh(v, t, mu))
+    return out
+
+
+def wall_mesh(network: PipeNetwork, facets: int = 48, max_step: float = 0.02,
+              max_bend_angle: float = math.radians(2.0)) -> tuple[np.ndarray, np.ndarray]:
+    """The whole inner wall as one mesh: vertices (N, 3), triangles (M, 3)."""
+    s_values = ring_arc_lengths(network, max_step, max_bend_angle)
+    verts = ring_vertices(network, s_values, facets).reshape(-1, 3)
+    quads = [(j, k) for j in range(len(s_values) - 1) for k in range(facets)]
+    return verts, _triangles(quads, facets)

@@ -1,0 +1,154 @@
+"""The MPC-III as URDF text, built from a RobotConfig (pure: no pybullet, no rclpy).
+
+Kinematic tree (body frame: x forward along the pipe axis, module i's radial direction at 120 i degrees about x
+from y):
+
+    base_link --module_X_slide (prismatic, axis toward the body: position = spring compression)--> module_X_carriage
+      --module_X_tilt (revolute about the track's cross axis)--> module_X_frame
+        --track_X (drive joint, continuous)--> track_X_sprocket (geared to the rollers by the world)
+        --track_X_roller_k (continuous)--> track_X_roller_k_link   (sphere collision, radius D_s/2)
+
+Every module-local frame has x forward, y radially outward and z = x cross y, the roller axle (the track's cross
+direction); a positive roller or drive rotation about z drives the robot forward.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from xml.sax.saxutils import quoteattr
+
+from .config.robot import RobotConfig
+
+MODULE_LETTERS = ("a", "b", "c")
+
+
+@dataclass(frozen=True)
+class ModuleNames:
+    """Joint and link names of one module (letter a, b or c)."""
+
+    letter: str
+
+    @property
+    def slide(self) -> str:
+        return f"module_{self.letter}_slide"
+
+    @property
+    def tilt(self) -> str:
+        return f"module_{self.letter}_tilt"
+
+    @property
+    def drive(self) -> str:
+        return f"track_{self.letter}"
+
+    def roller(self, k: int) -> str:
+        return f"track_{self.letter}_roller_{k}"
+
+    @property
+    def carriage_link(self) -> str:
+        return f"module_{self.letter}_carriage"
+
+    @property
+    def frame_link(self) -> str:
+        return f"module_{self.letter}_frame"
+
+    @property
+    def sprocket_link(self) -> str:
+        return f"track_{self.letter}_sprocket"
+
+    def roller_link(self, k: int) -> str:
+        return f"track_{self.letter}_roller_{k}_link"
+
+
+MODULES = tuple(ModuleNames(letter) for letter in MODULE_LETTERS)
+
+
+def module_angle(index: int) -> float:
+    """rad, angle of module `index` (0, 1, 2 = A, B, C) about the body x axis, measured from the body y axis."""
+    return index * 2.0 * math.pi / 3.0
+
+
+def roller_offsets(cfg: RobotConfig) -> list[float]:
+    """m, positions of the roller centres along the module x axis, centred on the tilt pivot."""
+    t = cfg.module.track
+    return [(k - (t.roller_count - 1) / 2.0) * t.roller_spacing for k in range(t.roller_count)]
+
+
+def roller_centre_radius(cfg: RobotConfig) -> float:
+    """m, distance of the roller axles from the body axis at zero compression."""
+    return cfg.module.extended_contact_radius - cfg.module.track.roller_radius
+
+
+def joint_names(cfg: RobotConfig) -> tuple[str, ...]:
+    """The /joint_states order: drive joints, then the rollers track by track, then slide/tilt module by module."""
+    drives = [m.drive for m in MODULES]
+    rollers = [m.roller(k) for m in MODULES for k in range(cfg.module.track.roller_count)]
+    modules = [name for m in MODULES for name in (m.slide, m.tilt)]
+    return (*drives, *rollers, *modules)
+
+
+def _f(x: float) -> str:
+    return repr(float(x))
+
+
+def _inertial(mass: float, ixx: float, iyy: float, izz: float) -> str:
+    return (f'<inertial><origin xyz="0 0 0" rpy="0 0 0"/><mass value="{_f(mass)}"/>'
+            f'<inertia ixx="{_f(ixx)}" ixy="0" ixz="0" iyy="{_f(iyy)}" iyz="0" izz="{_f(izz)}"/></inertial>')
+
+
+def _box_inertial(mass: float, sx: float, sy: float, sz: float) -> str:
+    return _inertial(mass, mass * (sy**2 + sz**2) / 12, mass * (sx**2 + sz**2) / 12, mass * (sx**2 + sy**2) / 12)
+
+
+def _link(name: str, body: str) -> str:
+    return f"<link name={quoteattr(name)}>{body}</link>"
+
+
+def _joint(name: str, kind: str, parent: str, child: str, xyz: tuple[float, float, float],
+           rpy: tuple[float, float, float], axis: tuple[float, float, float], limit: str = "") -> str:
+    return (f"<joint name={quoteattr(name)} type={quoteattr(kind)}><parent link={quoteattr(parent)}/>"
+            f"<child link={quoteattr(child)}/><origin xyz=\"{' '.join(map(_f, xyz))}\" "
+            f"rpy=\"{' '.join(map(_f, rpy))}\"/><axis xyz=\"{' '.join(map(_f, axis))}\"/>{limit}</joint>")
+
+
+def robot_urdf(cfg: RobotConfig) -> str:
+    """URDF text of the robot at zero compression (the world sets the insertion compression)."""
+    b, m, t, s = cfg.body, cfg.module, cfg.module.track, cfg.module.spring
+    rho0 = roller_centre_radius(cfg)
+    parts = [f'<?xml version="1.0"?>\n<robot name={quoteattr(cfg.name)}>',
+             '<material name="body"><color rgba="0.6 0.6 0.65 1"/></material>',
+             '<material name="track"><color rgba="0.1 0.1 0.1 1"/></material>']
+    box = f'<box size="{_f(b.length)} {_f(b.width)} {_f(b.width)}"/>'
+    parts.append(_link("base_link", _box_inertial(b.mass, b.length, b.width, b.width)
+                       + f'<visual><geometry>{box}</geometry><material name="body"/></visual>'
+                       + f"<collision><geometry>{box}</geometry></collision>"))
+    frame_len = m.roller_span
+    roller_vis = (f'<visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><cylinder radius="{_f(t.roller_radius)}" '
+                  f'length="{_f(0.6 * t.roller_radius)}"/></geometry><material name="track"/></visual>')
+    roller_col = f'<collision><geometry><sphere radius="{_f(t.roller_radius)}"/></geometry></collision>'
+    for i, names in enumerate(MODULES):
+        th = module_angle(i)
+        parts.append(_link(names.carriage_link, _box_inertial(m.carriage_mass, 0.5 * frame_len, 0.02, 0.03)))
+        parts.append(_joint(
+            names.slide, "prismatic", "base_link", names.carriage_link,
+            (0.0, rho0 * math.cos(th), rho0 * math.sin(th)), (th, 0.0, 0.0), (0.0, -1.0, 0.0),
+            f'<limit lower="0" upper="{_f(s.max_compression)}" effort="1000" velocity="10"/>'))
+        parts.append(_link(names.frame_link, _box_inertial(m.frame_mass, frame_len, 0.02, 0.01)
+                           + f'<visual><geometry><box size="{_f(frame_len)} 0.02 0.01"/></geometry>'
+                           '<material name="body"/></visual>'))
+        parts.append(_joint(
+            names.tilt, "revolute", names.carriage_link, names.frame_link, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+            (0.0, 0.0, 1.0),
+            f'<limit lower="{_f(-m.tilt_limit)}" upper="{_f(m.tilt_limit)}" effort="1000" velocity="10"/>'))
+        si = t.sprocket_inertia
+        parts.append(_link(names.sprocket_link, _inertial(t.sprocket_mass, si / 2, si / 2, si)))
+        parts.append(_joint(names.drive, "continuous", names.frame_link, names.sprocket_link,
+                            (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+        ri = t.roller_inertia
+        for k, x in enumerate(roller_offsets(cfg)):
+            parts.append(_link(names.roller_link(k), _inertial(t.roller_mass, ri / 2, ri / 2, ri)
+                               + roller_vis + roller_col))
+            parts.append(_joint(names.roller(k), "continuous", names.frame_link, names.roller_link(k),
+                                (x, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+    parts.append("</robot>\n")
+    return "\n".join(parts)

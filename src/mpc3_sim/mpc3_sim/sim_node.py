@@ -1,0 +1,454 @@
+"""`ros2 run mpc3_sim sim_node`: the ROS shell around the PyBullet world (mpc3_sim.world.SimWorld).
+
+The node is the clock source: every stamp is step_count / physics_rate as integer nanoseconds. It runs its own
+loop (no timers): per control step publish /clock and /joint_states, collect the torque command (lockstep: the
+reply to that stamp, bounded by torque_timeout; realtime: the latest one, paced by the wall clock), step the
+physics `substeps` times, and publish the decimated topics on their ticks of sim time.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Bool, String
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import MarkerArray
+
+from . import sim_messages as sm
+from .lockstep import (
+    TRACK_NAMES,
+    Decimator,
+    FactorMeter,
+    LatestTorques,
+    RateLimiter,
+    RealtimePacer,
+    ReplyInbox,
+    SimClock,
+    parse_torque_command,
+)
+from .markers import RobotMarkers, pipe_markers
+from .sim_params import SPECS, SimParams, check_value, descriptor, validate
+
+STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+                        durability=DurabilityPolicy.VOLATILE)
+LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+WARN_PERIOD = 2.0          # s wall, between two warnings of one kind
+DIAGNOSTICS_PERIOD = 1.0   # s wall
+IDLE_SPIN = 0.05           # s wall, executor wait while holding or paused
+CENTRELINE_STEP = 0.01     # m between centreline marker points
+
+
+class StartupError(Exception):
+    """A broken config file or parameter at start-up: one line, exit code 2."""
+
+
+@dataclass
+class Counters:
+    steps: int = 0              # control steps done since start (not reset)
+    timeouts: int = 0           # lockstep replies that did not come in time / realtime torques too old
+    refused: int = 0            # torque commands refused (non-finite, malformed)
+    limp_steps: int = 0         # control steps run with zero torque
+
+
+def build_world(params: SimParams) -> Any:
+    """The SimWorld for these parameters; config problems raise ConfigError (file, key, reason)."""
+    from .config import load_robot, resolve_config_path
+    from .config.network import load_network
+    from .geometry import PipeNetwork
+    from .world import SimWorld, WorldSettings
+
+    robot = load_robot(resolve_config_path(params.robot_config))
+    network = PipeNetwork.from_config(load_network(resolve_config_path(params.network_config)))
+    settings = WorldSettings(physics_rate_hz=params.physics_rate_hz, solver_iterations=params.solver_iterations)
+    return SimWorld(robot, network, params.orientation_deg, settings), robot, network
+
+
+class SimNode(Node):
+    """Node `mpc3_sim`. `world_factory(params) -> (world, robot_config, network)` is build_world unless a test
+    injects a fake world."""
+
+    def __init__(self, world_factory=build_world, **node_kwargs) -> None:
+        super().__init__("mpc3_sim", **node_kwargs)
+        self.params = self._declare_and_validate()
+        if self.get_parameter("use_sim_time").value:
+            raise StartupError("parameter use_sim_time: true: the sim is the clock source and must run on "
+                               "the wall clock (set it false)")
+        self.world, robot, self.network = world_factory(self.params)
+        self.clock_ns = SimClock(self.params.physics_rate_hz)
+        self.substeps = self.params.substeps
+        self.zero = np.zeros(3)
+        self.count = Counters()
+        self.epoch = 0                       # bumped by ~/reset: a wait in progress restarts
+        self.paused = self.params.start_paused
+        self.finished = False
+        self.stop_requested = False
+        self.armed = False                   # a torque publisher has matched at least once (lockstep)
+        self.live = False                    # the last control step ran on commanded torques
+        self.published_ns: int | None = None  # stamp of the state published and awaiting its step
+        self.inbox = ReplyInbox()
+        self.latest = LatestTorques()
+        self.pacer = RealtimePacer(self.params.real_time_factor)
+        self.meter = FactorMeter()
+        self.achieved_factor = 0.0
+        self.state_tick = Decimator(self.params.state_publish_rate_hz)
+        self.marker_tick = Decimator(self.params.marker_rate_hz)
+        self.limits = {k: RateLimiter(WARN_PERIOD) for k in ("timeout", "refused", "names", "clamp", "stale")}
+        self.next_diagnostics = time.monotonic()
+        self.wait_started = 0.0
+
+        self._make_interfaces(robot)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.executor_ = SingleThreadedExecutor(context=self.context)
+        self.executor_.add_node(self)
+        self.get_logger().info(
+            f"{self.params.mode} mode, physics {self.params.physics_rate_hz:g} Hz, control "
+            f"{self.params.control_rate_hz:g} Hz ({self.substeps} substeps), network {self.params.network_config}"
+            f", orientation {self.params.orientation_deg:g} deg{', paused' if self.paused else ''}")
+
+    # ---- set-up ---------------------------------------------------------------------------------------------
+    def _declare_and_validate(self) -> SimParams:
+        values: dict[str, object] = {}
+        for spec in SPECS:
+            try:
+                values[spec.name] = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+            except Exception as exc:   # rclpy raises InvalidParameterTypeException / ...ValueException
+                raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") from None
+        params, problems = validate(values)
+        if problems:
+            name, reason = problems[0]
+            raise StartupError(f"parameter {name}: {reason}")
+        assert params is not None
+        return params
+
+    def _make_interfaces(self, robot) -> None:
+        self.pub_clock = self.create_publisher(sm.Clock, "/clock", STREAM_QOS)
+        self.pub_joints = self.create_publisher(sm.JointState, "/joint_states", STREAM_QOS)
+        self.pub_odom = self.create_publisher(sm.Odometry, "/odom", STREAM_QOS)
+        self.pub_wrench = [self.create_publisher(sm.WrenchStamped, f"/mpc3/{n}/contact", STREAM_QOS)
+                           for n in TRACK_NAMES]
+        self.pub_twist = [self.create_publisher(sm.TwistStamped, f"/mpc3/{n}/contact_velocity", STREAM_QOS)
+                          for n in TRACK_NAMES]
+        self.pub_progress = self.create_publisher(sm.Float64MultiArray, "/mpc3/progress", STREAM_QOS)
+        self.pub_finished = self.create_publisher(Bool, "/mpc3/finished", LATCHED_QOS)
+        self.pub_description = self.create_publisher(String, "/robot_description", LATCHED_QOS)
+        self.pub_pipe = self.create_publisher(MarkerArray, "/mpc3/pipe_markers", LATCHED_QOS)
+        self.pub_robot_markers = self.create_publisher(MarkerArray, "/mpc3/robot_markers", STREAM_QOS)
+        self.pub_diag = self.create_publisher(sm.DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.sub_torque = self.create_subscription(sm.JointState, "/mpc3/track_torque_command",
+                                                   self._on_torque, STREAM_QOS)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(Trigger, "~/pause", self._on_pause)
+        self.create_service(Trigger, "~/resume", self._on_resume)
+
+        self.msg_clock = sm.ClockBuilder()
+        self.msg_joints = sm.JointStateBuilder(self.world.joint_names)
+        self.msg_odom = sm.OdometryBuilder()
+        self.msg_contacts = [sm.ContactBuilder(f) for f in sm.CONTACT_FRAMES]
+        self.msg_progress = sm.ProgressBuilder()
+        m = robot.module
+        self.msg_robot_markers = RobotMarkers(
+            (robot.body.length, robot.body.width, robot.body.width),
+            (m.roller_span + 2 * m.track.roller_radius, 0.02, 2 * m.track.roller_radius))
+
+        self.pub_description.publish(String(data=self.world.urdf))
+        vertices, triangles = self.world.pipe_mesh()
+        centreline = self.network.positions(self.network.sample(CENTRELINE_STEP))
+        self.pub_pipe.publish(pipe_markers(vertices, triangles, centreline))
+
+    # ---- callbacks ------------------------------------------------------------------------------------------
+    def _warn(self, kind: str, text: str) -> None:
+        ok, dropped = self.limits[kind].ready()
+        if ok:
+            self.get_logger().warning(text + (f" ({dropped} more like it since the last warning)" if dropped else ""))
+
+    def _on_torque(self, msg) -> None:
+        stamp_ns = SimClock.join(msg.header.stamp.sec, msg.header.stamp.nanosec)
+        parsed = parse_torque_command(msg.name, msg.effort, self.params.max_track_torque)
+        if parsed.unknown or parsed.missing:
+            self._warn("names", f"torque command: ignoring unknown names {list(parsed.unknown)}"
+                                f"{'' if not parsed.missing else f', no torque for {list(parsed.missing)} (zero)'}")
+        torques = parsed.torques
+        if torques is None:
+            self.count.refused += 1
+            self._warn("refused", f"torque command refused: {parsed.error}; limp for that step")
+            torques = self.zero
+        elif parsed.clamped:
+            self._warn("clamp", f"torque command: {list(parsed.clamped)} clamped to "
+                                f"+-{self.params.max_track_torque:g} N m")
+        if self.params.mode == "lockstep":
+            if not self.inbox.offer(stamp_ns, torques) and self.inbox.expected_ns is not None:
+                self._warn("stale", f"stale torque reply for t = {stamp_ns * 1e-9:.6f} s ignored "
+                                    f"(waiting for t = {self.inbox.expected_ns * 1e-9:.6f} s)")
+        else:
+            self.latest.update(torques, time.monotonic())
+
+    def _on_reset(self, request, response):
+        self.world.reset()
+        self.epoch += 1
+        self.published_ns = None
+        self.inbox.clear()
+        self.latest.clear()
+        self.state_tick.restart()
+        self.marker_tick.restart()
+        self.pacer.set_factor(self.params.real_time_factor)
+        self.meter.restart(0.0)
+        if self.finished:
+            self.pub_finished.publish(Bool(data=False))
+        self.finished = False
+        response.success = True
+        response.message = "reset to t = 0"
+        self.get_logger().info("reset: back to the insertion state, sim time 0")
+        return response
+
+    def _on_pause(self, request, response):
+        was = self.paused
+        self.paused = True
+        response.success = True
+        response.message = f"{'already ' if was else ''}paused at t = {self._sim_time():.6f} s"
+        return response
+
+    def _on_resume(self, request, response):
+        was = self.paused
+        self.paused = False
+        self.wait_started = time.monotonic()
+        self.pacer.set_factor(self.params.real_time_factor)
+        response.success = True
+        response.message = f"{'already running' if not was else 'resumed'} at t = {self._sim_time():.6f} s"
+        return response
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        for p in parameters:
+            if p.name == "use_sim_time":
+                if p.value:
+                    return SetParametersResult(successful=False,
+                                               reason="use_sim_time: the sim is the clock source, it stays false")
+                continue
+            spec = next((s for s in SPECS if s.name == p.name), None)
+            if spec is None:
+                continue
+            if not spec.dynamic:
+                if p.value != getattr(self.params, p.name):
+                    return SetParametersResult(successful=False,
+                                               reason=f"{p.name} cannot change while the node runs (restart it)")
+                continue
+            reason = check_value(p.name, p.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+        self._apply(parameters)
+        return SetParametersResult(successful=True)
+
+    def _apply(self, parameters: list[Parameter]) -> None:
+        changes = {p.name: float(p.value) for p in parameters
+                   if p.name in ("real_time_factor", "torque_timeout", "marker_rate_hz", "max_track_torque")}
+        if not changes:
+            return
+        self.params = SimParams(**{**self.params.__dict__, **changes})
+        if "real_time_factor" in changes:
+            self.pacer.set_factor(self.params.real_time_factor)
+        if "marker_rate_hz" in changes:
+            self.marker_tick.set_rate(self.params.marker_rate_hz)
+
+    # ---- the loop -------------------------------------------------------------------------------------------
+    def _sim_time(self) -> float:
+        return self.clock_ns.stamp_ns(self.world.step_count) * 1e-9
+
+    def run(self) -> None:
+        """Until shutdown (or the end, with stop_at_end)."""
+        lockstep = self.params.mode == "lockstep"
+        if lockstep and not self.paused:
+            self.get_logger().info("holding until a torque publisher (the differential) is matched on "
+                                   "/mpc3/track_torque_command")
+        while not self.stop_requested and self.context.ok():
+            if self.paused:
+                self._spin(IDLE_SPIN)
+            elif lockstep:
+                self._lockstep_cycle()
+            else:
+                self._realtime_cycle()
+            now = time.monotonic()
+            if now >= self.next_diagnostics:
+                self.next_diagnostics = now + DIAGNOSTICS_PERIOD
+                self._publish_diagnostics()
+
+    def _spin(self, timeout: float) -> None:
+        self.executor_.spin_once(timeout_sec=timeout)
+
+    def _publish_state(self) -> int:
+        """Publish /clock and /joint_states of the current step (and the decimated topics on their ticks)."""
+        stamp = self.clock_ns.stamp_ns(self.world.step_count)
+        self.pub_clock.publish(self.msg_clock.build(stamp))
+        js = self.world.joint_state()
+        self.pub_joints.publish(self.msg_joints.build(stamp, js.position, js.velocity, js.effort))
+        state_due = self.state_tick.due(stamp)
+        marker_due = self.marker_tick.due(stamp)
+        if state_due or marker_due:
+            contacts = self.world.contacts()
+            body = self.world.body_state()
+            if state_due:
+                self.pub_odom.publish(self.msg_odom.build(stamp, body))
+                for builder, pw, pt, c in zip(self.msg_contacts, self.pub_wrench, self.pub_twist, contacts,
+                                              strict=True):
+                    wrench, twist = builder.build(stamp, c)
+                    pw.publish(wrench)
+                    pt.publish(twist)
+                progress = self.world.progress()
+                self.pub_progress.publish(self.msg_progress.build(progress))
+                if progress.finished and not self.finished:
+                    self._on_finished(progress)
+            if marker_due:
+                self.pub_robot_markers.publish(
+                    self.msg_robot_markers.build(stamp, body, self.world.module_poses(), contacts))
+        self.published_ns = stamp
+        return stamp
+
+    def _on_finished(self, progress) -> None:
+        self.finished = True
+        self.pub_finished.publish(Bool(data=True))
+        self.get_logger().info(f"finished: the body left the far end at t = {self._sim_time():.3f} s "
+                               f"(s = {progress.s:.4f} m)")
+        if self.params.stop_at_end:
+            self.pub_finished.wait_for_all_acked(Duration(seconds=1.0))
+            self.stop_requested = True
+
+    def _step(self, torques: np.ndarray | None) -> None:
+        self.live = torques is not None
+        if torques is None:
+            self.count.limp_steps += 1
+            torques = self.zero
+        self.world.step(torques, self.substeps)
+        self.count.steps += 1
+        self.published_ns = None
+
+    def _lockstep_cycle(self) -> None:
+        if self.published_ns is None:
+            self.inbox.expect(self._publish_state())
+            self.wait_started = time.monotonic()
+            if self.stop_requested:
+                return
+        epoch = self.epoch
+        while not self.inbox.answered:
+            if not self.armed:
+                self._spin(IDLE_SPIN)
+                if self._try_arm():
+                    self.inbox.expect(self._publish_state())   # re-send: the first one had no subscriber
+                    self.wait_started = time.monotonic()
+            else:
+                remaining = self.params.torque_timeout - (time.monotonic() - self.wait_started)
+                if remaining <= 0.0:
+                    self.count.timeouts += 1
+                    self._warn("timeout", f"no torque reply for t = {self.published_ns * 1e-9:.6f} s within "
+                                          f"{self.params.torque_timeout:g} s: stepping limp")
+                    break
+                self._spin(remaining)
+            if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
+                return    # reset: start over at t = 0; paused: the reply (if any) waits in the inbox
+        self._step(self.inbox.torques)
+        self.inbox.clear()
+
+    def _try_arm(self) -> bool:
+        if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
+            self.armed = True
+            self.get_logger().info("torque publisher matched: stepping in lockstep")
+        return self.armed
+
+    def _realtime_cycle(self) -> None:
+        if self.published_ns is None:
+            self._publish_state()
+        dt_control = self.substeps / self.params.physics_rate_hz
+        due = self.pacer.deadline(self.published_ns * 1e-9 + dt_control)
+        epoch = self.epoch
+        while (remaining := due - time.monotonic()) > 0.0:
+            self._spin(remaining)
+            if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
+                return
+        torques = self.latest.current(time.monotonic(), self.params.torque_timeout)
+        if torques is None and self.latest.torques is not None:
+            self.count.timeouts += 1
+            self._warn("timeout", f"torques older than {self.params.torque_timeout:g} s: stepping limp")
+        self._step(torques)
+
+    def _publish_diagnostics(self) -> None:
+        sim_time = self._sim_time()
+        self.achieved_factor = self.meter.read(sim_time)
+        if self.paused:
+            state = "paused"
+        elif self.params.mode == "lockstep" and not self.armed:
+            state = "waiting for a torque publisher"
+        else:
+            state = "running"
+        level, message = sm.OK, state
+        if state == "running" and not self.live:
+            level, message = sm.WARN, "running limp: no live torques"
+        values = {
+            "mode": self.params.mode, "state": state, "sim_time": sim_time,
+            "real_time_factor_target": self.params.real_time_factor if self.params.mode == "realtime" else "none",
+            "real_time_factor_achieved": self.achieved_factor, "steps": self.count.steps,
+            "physics_steps": self.world.step_count, "torque_timeouts": self.count.timeouts,
+            "limp_steps": self.count.limp_steps, "refused_commands": self.count.refused,
+            "stale_replies": self.inbox.stale, "torques_live": self.live, "finished": self.finished,
+            "realtime_overruns": self.pacer.overruns,
+        }
+        self.pub_diag.publish(sm.diagnostics(self.clock_ns.stamp_ns(self.world.step_count), level, message,
+                                             values))
+
+    def close(self) -> None:
+        self.executor_.remove_node(self)
+        self.executor_.shutdown(timeout_sec=1.0)
+        self.world.close()
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def main(args: list[str] | None = None) -> int:
+    stop = {"requested": False}
+    node: SimNode | None = None
+
+    def on_sigterm(signum, frame) -> None:
+        stop["requested"] = True
+        if node is not None:
+            node.stop_requested = True
+
+    # rclpy's own handler (installed by init, it chains to this one) wakes the executor; this one ends the loop.
+    signal.signal(signal.SIGTERM, on_sigterm)
+    rclpy.init(args=args)
+    code = 0
+    try:
+        from .config import ConfigError
+        try:
+            node = SimNode()
+        except (StartupError, ConfigError) as exc:
+            lines = str(exc).splitlines()
+            logger = rclpy.logging.get_logger("mpc3_sim")
+            logger.error(lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
+            return 2
+        if stop["requested"]:
+            node.stop_requested = True
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

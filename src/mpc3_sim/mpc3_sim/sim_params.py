@@ -1,0 +1,178 @@
+"""The simulator node's parameters: one table (type, default, description, range, changeable at run time),
+their ParameterDescriptors, and the validation used both at start-up and by the on-set-parameters callback.
+
+Pure apart from the rcl_interfaces message types (no rclpy).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+from .lockstep import substeps_per_control
+
+MODES = ("lockstep", "realtime")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    description: str
+    low: float | None = None        # inclusive
+    high: float | None = None       # inclusive unless high_open
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    dynamic: bool = False           # may change while running
+    unit: str = ""
+
+    @property
+    def type(self) -> int:
+        if isinstance(self.default, bool):
+            return ParameterType.PARAMETER_BOOL
+        if isinstance(self.default, int):
+            return ParameterType.PARAMETER_INTEGER
+        if isinstance(self.default, float):
+            return ParameterType.PARAMETER_DOUBLE
+        return ParameterType.PARAMETER_STRING
+
+    def allowed(self) -> str:
+        """The allowed values in words, for error messages."""
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.low is not None and self.high is not None:
+            close = ")" if self.high_open else "]"
+            return f"[{self.low:g}, {self.high:g}{close}" + (f" {self.unit}" if self.unit else "")
+        return "a non-empty string" if self.type == ParameterType.PARAMETER_STRING else "true or false"
+
+
+SPECS: tuple[ParamSpec, ...] = (
+    ParamSpec("robot_config", "robot.yaml",
+              "Robot config file (absolute, relative to the cwd, or to share/mpc3_sim/config)."),
+    ParamSpec("network_config", "networks/paper.yaml",
+              "Pipe network config file (absolute, relative to the cwd, or to share/mpc3_sim/config)."),
+    ParamSpec("orientation_deg", 0.0,
+              "Orientation mu of track A about the pipe axis at insertion, measured from the start normal (deg).",
+              0.0, 360.0, high_open=True, unit="deg"),
+    ParamSpec("mode", "lockstep",
+              "lockstep: wait for the torque reply of every control step; realtime: paced by the wall clock.",
+              choices=MODES),
+    ParamSpec("physics_rate_hz", 240.0, "Physics step rate (Hz); one physics step is 1/rate s of sim time.",
+              10.0, 10000.0, unit="Hz"),
+    ParamSpec("control_rate_hz", 240.0,
+              "Rate of /clock, /joint_states and torque commands (Hz); must divide physics_rate_hz.",
+              1.0, 10000.0, unit="Hz"),
+    ParamSpec("solver_iterations", 50, "PyBullet constraint solver iterations per physics step.", 1, 1000),
+    ParamSpec("real_time_factor", 1.0, "realtime mode: sim seconds per wall second.", 0.01, 100.0,
+              dynamic=True),
+    ParamSpec("torque_timeout", 0.25,
+              "Wall-clock seconds: lockstep waits this long for a step's torque reply before stepping limp; "
+              "realtime holds torques this long before going limp.", 0.001, 60.0, dynamic=True, unit="s"),
+    ParamSpec("state_publish_rate_hz", 60.0,
+              "Rate of /odom, contacts and /mpc3/progress in sim time (Hz); at most the control rate.",
+              0.0, 10000.0, unit="Hz"),
+    ParamSpec("marker_rate_hz", 10.0, "Rate of /mpc3/robot_markers in sim time (Hz); 0 turns them off.",
+              0.0, 1000.0, dynamic=True, unit="Hz"),
+    ParamSpec("max_track_torque", 5.0, "Commanded track torques are clamped to +-this (N m).", 0.0, 1000.0,
+              dynamic=True, unit="N m"),
+    ParamSpec("stop_at_end", False, "Shut down cleanly (exit 0) once the body has left the far end."),
+    ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
+)
+SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    text = spec.description if not spec.choices else f"{spec.description} Allowed: {', '.join(spec.choices)}."
+    d = ParameterDescriptor(name=spec.name, type=spec.type, description=text, read_only=False)
+    if not spec.dynamic:
+        d.additional_constraints = "cannot change while the node runs"
+    else:
+        d.additional_constraints = f"allowed: {spec.allowed()}"
+    if spec.low is not None and spec.high is not None:
+        if spec.type == ParameterType.PARAMETER_INTEGER:
+            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
+        else:
+            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
+                                                         step=0.0)]
+    return d
+
+
+def check_value(name: str, value: object) -> str | None:
+    """None when `value` is allowed for parameter `name`, else the reason (with the allowed range)."""
+    spec = SPEC_BY_NAME.get(name)
+    if spec is None:
+        return None
+    if spec.choices:
+        return None if value in spec.choices else f"{value!r} is not {spec.allowed()}"
+    if spec.type == ParameterType.PARAMETER_STRING:
+        return None if isinstance(value, str) and value.strip() else f"{value!r} is not {spec.allowed()}"
+    if spec.type == ParameterType.PARAMETER_BOOL:
+        return None if isinstance(value, bool) else f"{value!r} is not {spec.allowed()}"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return f"{value!r} is not a number"
+    v = float(value)
+    if not math.isfinite(v):
+        return f"{value!r} is not finite"
+    if spec.low is not None and v < spec.low:
+        return f"{value!r} is not in {spec.allowed()}"
+    if spec.high is not None and (v > spec.high or (spec.high_open and v >= spec.high)):
+        return f"{value!r} is not in {spec.allowed()}"
+    return None
+
+
+def check_together(values: Mapping[str, object]) -> list[tuple[str, str]]:
+    """Constraints between parameters: (parameter, reason) for each broken one."""
+    problems: list[tuple[str, str]] = []
+    physics = float(values["physics_rate_hz"])  # type: ignore[arg-type]
+    control = float(values["control_rate_hz"])  # type: ignore[arg-type]
+    if substeps_per_control(physics, control) is None:
+        problems.append(("control_rate_hz", f"{control:g} Hz does not divide physics_rate_hz {physics:g} Hz "
+                                            "(physics/control must be a whole number >= 1)"))
+    state = float(values["state_publish_rate_hz"])  # type: ignore[arg-type]
+    if state > control:
+        problems.append(("state_publish_rate_hz", f"{state:g} Hz is above control_rate_hz {control:g} Hz"))
+    return problems
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """The parameter values the node runs with (validated)."""
+
+    robot_config: str
+    network_config: str
+    orientation_deg: float
+    mode: str
+    physics_rate_hz: float
+    control_rate_hz: float
+    solver_iterations: int
+    real_time_factor: float
+    torque_timeout: float
+    state_publish_rate_hz: float
+    marker_rate_hz: float
+    max_track_torque: float
+    stop_at_end: bool
+    start_paused: bool
+
+    @property
+    def substeps(self) -> int:
+        n = substeps_per_control(self.physics_rate_hz, self.control_rate_hz)
+        assert n is not None, "validated by check_together"
+        return n
+
+
+def validate(values: Mapping[str, object]) -> tuple[SimParams | None, list[tuple[str, str]]]:
+    """SimParams from a complete name -> value mapping, or the (parameter, reason) problems."""
+    problems = [(n, r) for n in SPEC_BY_NAME if (r := check_value(n, values[n])) is not None]
+    if problems:
+        return None, problems
+    problems = check_together(values)
+    if problems:
+        return None, problems
+    kwargs = {}
+    for spec in SPECS:
+        v = values[spec.name]
+        kwargs[spec.name] = float(v) if spec.type == ParameterType.PARAMETER_DOUBLE else v  # type: ignore[arg-type]
+    return SimParams(**kwargs), []  # type: ignore[arg-type]

@@ -1,0 +1,360 @@
+"""The PyBullet world of the MPC-III in a pipe network (imports pybullet, never rclpy).
+
+One SimWorld owns one p.DIRECT physics client: the pipe wall as static concave triangle meshes (one per friction
+value), the robot from its URDF, the springs applied as joint forces every physics step, and the rollers of each
+track geared to its drive joint. Queries read only what they are asked for.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from . import contacts as contact_math
+from .config.robot import RobotConfig
+from .geometry import PipeNetwork
+from .module_springs import module_spring_force, preload_compression, tilt_spring_torque
+from .pipe_mesh import wall_meshes
+from .robot_model import MODULES, joint_names, robot_urdf
+
+
+@dataclass(frozen=True)
+class WorldSettings:
+    physics_rate_hz: float = 240.0     # physics step 1/rate
+    solver_iterations: int = 50
+    gravity: float = 9.81              # m/s^2, along -z of the world
+    wall_facets: int = 48              # polygon sides of the wall mesh
+    wall_ring_step: float = 0.02       # m, ring spacing in straights (and the upper bound in bends)
+    wall_ring_bend_deg: float = 2.0    # deg of bend between rings
+    gear_max_force: float = 1000.0     # N m, strength of the roller gear constraints
+    gear_erp: float = 0.2              # position correction of the gear constraints
+    contact_threshold: float = 1e-4    # m, contact points farther apart than this are speculative and ignored
+
+    def __post_init__(self) -> None:
+        checks = [
+            ("physics_rate_hz", 10.0 <= self.physics_rate_hz <= 10000.0, "in [10, 10000] Hz"),
+            ("solver_iterations", 1 <= self.solver_iterations <= 1000, "in [1, 1000]"),
+            ("gravity", 0.0 <= self.gravity <= 100.0, "in [0, 100] m/s^2"),
+            ("wall_facets", 8 <= self.wall_facets <= 512, "in [8, 512]"),
+            ("wall_ring_step", 0.001 <= self.wall_ring_step <= 0.5, "in [0.001, 0.5] m"),
+            ("wall_ring_bend_deg", 0.1 <= self.wall_ring_bend_deg <= 30.0, "in [0.1, 30] deg"),
+            ("gear_max_force", self.gear_max_force > 0.0, "> 0"),
+            ("gear_erp", 0.0 <= self.gear_erp <= 1.0, "in [0, 1]"),
+            ("contact_threshold", self.contact_threshold >= 0.0, ">= 0"),
+        ]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise ValueError(f"WorldSettings.{name} = {getattr(self, name)!r}: must be {allowed}")
+
+
+@dataclass(frozen=True)
+class JointSnapshot:
+    names: tuple[str, ...]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrackContact:
+    in_contact: bool
+    normal_force: float
+    friction_along: float
+    friction_across: float
+    slip_velocity_along: float
+    slip_velocity_across: float
+    ground_speed: float
+    position: np.ndarray
+    frame: np.ndarray
+
+
+@dataclass(frozen=True)
+class BodyState:
+    position: np.ndarray
+    orientation_xyzw: np.ndarray
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
+class Progress:
+    s: float
+    section_index: int
+    mu: float
+    offset: float
+    finished: bool
+
+
+def quaternion_from_matrix(rot: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method, stable for every rotation)."""
+    m = np.asarray(rot, dtype=float)
+    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    if tr > 0.0:
+        k = 2.0 * math.sqrt(1.0 + tr)
+        q = [(m[2, 1] - m[1, 2]) / k, (m[0, 2] - m[2, 0]) / k, (m[1, 0] - m[0, 1]) / k, 0.25 * k]
+    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
+        k = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [0.25 * k, (m[0, 1] + m[1, 0]) / k, (m[0, 2] + m[2, 0]) / k, (m[2, 1] - m[1, 2]) / k]
+    elif m[1, 1] > m[2, 2]:
+        k = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 1] + m[1, 0]) / k, 0.25 * k, (m[1, 2] + m[2, 1]) / k, (m[0, 2] - m[2, 0]) / k]
+    else:
+        k = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[0, 2] + m[2, 0]) / k, (m[1, 2] + m[2, 1]) / k, 0.25 * k, (m[1, 0] - m[0, 1]) / k]
+    qa = np.array(q)
+    return qa / np.linalg.norm(qa)
+
+
+def insertion_rotation(network: PipeNetwork, s: float, mu: float) -> np.ndarray:
+    """Body rotation at arc length s: x along the tangent, y (module A) at angle mu from n about t."""
+    f = network.frame_at(s)
+    y = f.radial(mu)
+    return np.column_stack((f.tangent, y, np.cross(f.tangent, y)))
+
+
+class SimWorld:
+    """The robot in the pipe; see docs/interfaces.md and docs/sim_physics.md."""
+
+    def __init__(self, robot: RobotConfig, network: PipeNetwork, orientation_deg: float,
+                 settings: WorldSettings = WorldSettings(), start_s: float | None = None) -> None:
+        if not (math.isfinite(orientation_deg)):
+            raise ValueError(f"orientation_deg must be finite, got {orientation_deg!r}")
+        self.robot = robot
+        self.network = network
+        self.settings = settings
+        self.orientation = math.radians(orientation_deg % 360.0)
+        self.start_s = robot.body.length / 2.0 if start_s is None else float(start_s)
+        if not 0.0 <= self.start_s <= network.length:
+            raise ValueError(f"start_s = {self.start_s} m is outside the network [0, {network.length:.4f}] m")
+        self.preload = preload_compression(robot.module, network.inner_radius)
+        if not 0.0 <= self.preload < robot.module.spring.max_compression:
+            raise ValueError(
+                f"the robot does not fit the pipe: extended contact radius {robot.module.extended_contact_radius} m"
+                f" against inner radius {network.inner_radius} m gives a compression of {self.preload * 1e3:.2f} mm,"
+                f" allowed [0, {robot.module.spring.max_compression * 1e3:.1f}) mm")
+        self.dt = 1.0 / settings.physics_rate_hz
+        self.urdf = robot_urdf(robot)
+        self.joint_names: tuple[str, ...] = joint_names(robot)
+        self._client = p.connect(p.DIRECT)
+        self._meshes = wall_meshes(network, settings.wall_facets, settings.wall_ring_step,
+                                   math.radians(settings.wall_ring_bend_deg))
+        self._last_torques = np.zeros(3)
+        self._spring_efforts = np.zeros(6)
+        self._build()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self) -> None:
+        c = self._client
+        p.resetSimulation(physicsClientId=c)
+        p.setGravity(0.0, 0.0, -self.settings.gravity, physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.settings.solver_iterations,
+                                    deterministicOverlappingPairs=1, physicsClientId=c)
+        self._pipe_ids = []
+        for mesh in self._meshes:
+            shape = p.createCollisionShape(p.GEOM_MESH, vertices=mesh.vertices.tolist(),
+                                           indices=mesh.indices.ravel().tolist(),
+                                           flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
+            body = p.createMultiBody(0.0, shape, -1, physicsClientId=c)
+            mu = self.robot.wall_friction if mesh.friction is None else mesh.friction
+            p.changeDynamics(body, -1, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
+                             restitution=0.0, physicsClientId=c)
+            self._pipe_ids.append(body)
+        self._load_robot()
+        self._section = self.network.section_index(self.start_s)
+        self.time = 0.0
+        self.step_count = 0
+        self._last_torques = np.zeros(3)
+        self._apply_springs()
+
+    def _load_robot(self) -> None:
+        c = self._client
+        rot = insertion_rotation(self.network, self.start_s, self.orientation)
+        pos = self.network.frame_at(self.start_s).position
+        fd, path = tempfile.mkstemp(suffix=".urdf", prefix="mpc3_")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(self.urdf)
+            self._robot = p.loadURDF(path, pos.tolist(), quaternion_from_matrix(rot).tolist(),
+                                     flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        finally:
+            os.unlink(path)
+        rid = self._robot
+        index = {p.getJointInfo(rid, j, physicsClientId=c)[1].decode(): j
+                 for j in range(p.getNumJoints(rid, physicsClientId=c))}
+        self._joint_index = [index[n] for n in self.joint_names]
+        self._drive = [index[m.drive] for m in MODULES]
+        self._slides = [index[m.slide] for m in MODULES]
+        self._tilts = [index[m.tilt] for m in MODULES]
+        self._springs = [j for pair in zip(self._slides, self._tilts, strict=True) for j in pair]
+        nroll = self.robot.module.track.roller_count
+        self._rollers = [[index[m.roller(k)] for k in range(nroll)] for m in MODULES]
+        self._frames = list(self._tilts)  # a link's index is its parent joint's: module_X_frame
+        self._roller_track = {j: i for i, row in enumerate(self._rollers) for j in row}
+        self._torque_joints = self._drive + self._springs
+
+        all_joints = list(range(p.getNumJoints(rid, physicsClientId=c)))
+        p.setJointMotorControlArray(rid, all_joints, p.VELOCITY_CONTROL, forces=[0.0] * len(all_joints),
+                                    physicsClientId=c)
+        t = self.robot.module.track
+        for link in [-1, *all_joints]:
+            p.changeDynamics(rid, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             physicsClientId=c)
+        for row in self._rollers:
+            for j in row:
+                # axle = link z: friction across the track scaled by the lateral ratio (sideways compliance)
+                p.changeDynamics(rid, j, lateralFriction=t.friction, rollingFriction=0.0, spinningFriction=0.0,
+                                 anisotropicFriction=[1.0, 1.0, t.lateral_friction_ratio], physicsClientId=c)
+        s = self.robot.module.spring
+        lim = self.robot.module.tilt_limit
+        for j_slide, j_tilt in zip(self._slides, self._tilts, strict=True):
+            p.changeDynamics(rid, j_slide, jointLowerLimit=0.0, jointUpperLimit=s.max_compression,
+                             physicsClientId=c)
+            p.changeDynamics(rid, j_tilt, jointLowerLimit=-lim, jointUpperLimit=lim, physicsClientId=c)
+            p.resetJointState(rid, j_slide, self.preload, 0.0, physicsClientId=c)
+        self._gears = []
+        for i, row in enumerate(self._rollers):
+            for j in row:
+                g = p.createConstraint(rid, self._drive[i], rid, j, p.JOINT_GEAR, [0.0, 0.0, 1.0],
+                                       [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
+                p.changeConstraint(g, gearRatio=-1.0, maxForce=self.settings.gear_max_force,
+                                   erp=self.settings.gear_erp, physicsClientId=c)
+                self._gears.append(g)
+
+    # ------------------------------------------------------------------ stepping
+    def _apply_springs(self) -> None:
+        c = self._client
+        states = p.getJointStates(self._robot, self._springs, physicsClientId=c)
+        m = self.robot.module
+        eff = self._spring_efforts
+        for i in range(3):
+            q, qd = states[2 * i][0], states[2 * i][1]
+            a, ad = states[2 * i + 1][0], states[2 * i + 1][1]
+            eff[2 * i] = module_spring_force(q, qd, m)
+            eff[2 * i + 1] = tilt_spring_torque(a, ad, m)
+        # slide axis points toward the body: the spring pushes the module out, i.e. a negative joint force
+        forces = [*self._last_torques.tolist(), -eff[0], -eff[1], -eff[2], -eff[3], -eff[4], -eff[5]]
+        p.setJointMotorControlArray(self._robot, self._torque_joints, p.TORQUE_CONTROL, forces=forces,
+                                    physicsClientId=c)
+
+    def step(self, track_torques: Sequence[float], substeps: int = 1) -> None:
+        """Apply `track_torques` (N m on track_a..c, positive drives forward) for `substeps` physics steps."""
+        tau = np.asarray(track_torques, dtype=float).reshape(-1)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"track_torques must be 3 finite values, got {track_torques!r}")
+        if substeps < 1:
+            raise ValueError(f"substeps must be >= 1, got {substeps}")
+        self._last_torques = tau.copy()
+        c = self._client
+        for _ in range(int(substeps)):
+            self._apply_springs()
+            p.stepSimulation(physicsClientId=c)
+            self.step_count += 1
+            self.time = self.step_count * self.dt
+
+    def reset(self) -> None:
+        """Back to the insertion state at time 0 (the world is rebuilt, so a reset run repeats bit for bit)."""
+        self._build()
+
+    def close(self) -> None:
+        if self._client is not None and p.isConnected(self._client):
+            p.disconnect(self._client)
+        self._client = None
+
+    def __enter__(self) -> SimWorld:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ------------------------------------------------------------------ queries
+    def joint_state(self) -> JointSnapshot:
+        states = p.getJointStates(self._robot, self._joint_index, physicsClientId=self._client)
+        pos = np.array([s[0] for s in states])
+        vel = np.array([s[1] for s in states])
+        eff = np.zeros(len(states))
+        eff[:3] = self._last_torques
+        eff[-6:] = self._spring_efforts
+        return JointSnapshot(self.joint_names, pos, vel, eff)
+
+    def track_speeds(self) -> np.ndarray:
+        """m/s, surface speed of each track: drive joint velocity times the sprocket radius."""
+        states = p.getJointStates(self._robot, self._drive, physicsClientId=self._client)
+        return np.array([s[1] for s in states]) * self.robot.module.track.sprocket_radius
+
+    def body_state(self) -> BodyState:
+        c = self._client
+        pos, orn = p.getBasePositionAndOrientation(self._robot, physicsClientId=c)
+        lin, ang = p.getBaseVelocity(self._robot, physicsClientId=c)
+        return BodyState(np.array(pos), np.array(orn), np.array(lin), np.array(ang))
+
+    def module_poses(self) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+        states = p.getLinkStates(self._robot, self._frames, physicsClientId=self._client)
+        return tuple((np.array(s[4]), np.array(s[5])) for s in states)
+
+    def _project_near(self, pos: np.ndarray) -> tuple[float, float, int]:
+        """(s, distance, section) of the nearest centreline point, searched in the sections next to the last
+        one found (the body moves a few mm per step), with the straight extensions beyond both ends."""
+        net = self.network
+        last = len(net.sections) - 1
+        best = (math.inf, 0.0, 0)
+        for i in range(max(0, self._section - 1), min(last, self._section + 1) + 1):
+            sec = net.sections[i]
+            u, d = sec.nearest_local(pos)
+            if d < best[0]:
+                best = (d, sec.s_start + u, i)
+        d, s, i = best
+        if i == last and s >= net.length:
+            beyond = float((pos - net.end.position) @ net.end.tangent)
+            if beyond > 0.0:
+                s = net.length + beyond
+                d = float(np.linalg.norm(pos - net.end.advanced(beyond).position))
+        elif i == 0 and s <= 0.0:
+            before = float((pos - net.start.position) @ net.start.tangent)
+            if before < 0.0:
+                s = before
+                d = float(np.linalg.norm(pos - net.start.advanced(before).position))
+        self._section = i
+        return s, d, i
+
+    def progress(self) -> Progress:
+        pos, orn = p.getBasePositionAndOrientation(self._robot, physicsClientId=self._client)
+        s, dist, section = self._project_near(np.asarray(pos))
+        f = self.network.frame_at(s)
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        y = rot[:, 1]
+        mu = math.atan2(float(y @ f.binormal), float(y @ f.normal)) % (2.0 * math.pi)
+        return Progress(s, section, mu, dist, s > self.network.length)
+
+    def pipe_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        verts, tris, base = [], [], 0
+        for mesh in self._meshes:
+            verts.append(mesh.vertices)
+            tris.append(mesh.indices + base)
+            base += len(mesh.vertices)
+        return np.concatenate(verts), np.concatenate(tris)
+
+    def contacts(self) -> tuple[TrackContact, TrackContact, TrackContact]:
+        c, rid = self._client, self._robot
+        points: list[list[tuple]] = [[], [], []]
+        for pipe in self._pipe_ids:
+            for cp in p.getContactPoints(bodyA=rid, bodyB=pipe, physicsClientId=c):
+                track = self._roller_track.get(cp[3])
+                if track is not None and cp[9] > 0.0:
+                    points[track].append(cp)
+        links = [j for row in self._rollers for j in row] + self._frames
+        states = p.getLinkStates(rid, links, computeLinkVelocity=1, physicsClientId=c)
+        by_link = dict(zip(links, states, strict=True))
+        out = []
+        for i in range(3):
+            fs = by_link[self._frames[i]]
+            frame_rot = np.array(p.getMatrixFromQuaternion(fs[5])).reshape(3, 3)
+            rollers = {j: by_link[j] for j in self._rollers[i]}
+            out.append(contact_math.track_contact(points[i], frame_rot, fs, rollers,
+                                                  self.robot.module.track.roller_radius, TrackContact))
+        return out[0], out[1], out[2]

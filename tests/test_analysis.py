@@ -1,0 +1,225 @@
+"""The bag analysis (mpc3_monitor.analysis, `analyze` CLI) on synthetic bags written by tests/bagfactory.py."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import bagfactory as bf
+import numpy as np
+import pytest
+from conftest import REPO
+from mpc3_monitor.analysis import AnalysisOptions, analyze_bag, analyze_bags
+from mpc3_monitor.analysis.bag_reader import read_bag
+from mpc3_sim.config import config_dir, load_network
+from mpc3_sim.geometry import PipeNetwork
+
+from mpc3_monitor import analyze
+
+V = 0.05024  # m/s, the paper's mean speed
+RATE = 10.0  # Hz, enough samples for every window and quick to write
+KIM = {0: (33.69, 58.51, 58.51), 30: (35.91, 64.57, 50.24), 60: (41.96, 66.78, 41.96)}  # mm/s
+
+
+@pytest.fixture(scope="module")
+def network_path() -> Path:
+    return config_dir() / "networks" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def paper(network_path) -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(network_path))
+
+
+def _bag(tmp_path: Path, network, network_path, mu_deg: float, name: str = "bag", storage: str = "mcap",
+         **kwargs) -> Path:
+    custom = kwargs.pop("custom", None)
+    omit = kwargs.pop("omit_topics", ())
+    offset = kwargs.pop("log_time_offset", 0.0)
+    run = bf.constant_speed_run(network, math.radians(mu_deg), V, rate_hz=RATE, **kwargs)
+    data = custom if custom is not None else bf.run_custom_data(network_path, mu_deg)
+    return bf.write_bag(tmp_path / name, run, data, storage=storage, omit_topics=omit, log_time_offset=offset)
+
+
+def _rows(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def _row(rows, section, track):
+    return next(r for r in rows if r["section"] == section and r["track"] == track)
+
+
+@pytest.mark.parametrize("mu_deg", [0, 30, 60])
+def test_table_holds_the_synthetic_speeds(tmp_path, paper, network_path, mu_deg, capsys):
+    bag = _bag(tmp_path, paper, network_path, mu_deg)
+    assert analyze.main([str(bag), "--no-figures"]) == 0
+    out_dir = bag / "analysis"
+    rows = _rows(out_dir / "sections.csv")
+    for i, track in enumerate(("track_a", "track_b", "track_c")):
+        bends = _row(rows, "bends", track)
+        assert float(bends["sim_mean_mps"]) * 1000 == pytest.approx(KIM[mu_deg][i], abs=0.02)
+        assert float(bends["theory_mps"]) * 1000 == pytest.approx(KIM[mu_deg][i], abs=0.02)
+        assert float(bends["ape_pct"]) == pytest.approx(0.0, abs=1e-6)
+        assert float(bends["slip_mean"]) == pytest.approx(0.0, abs=1e-9)
+        straights = _row(rows, "straights", track)
+        assert float(straights["sim_mean_mps"]) == pytest.approx(V, rel=1e-9)
+        # bend modules are compressed by preload + 1.5 mm in the synthetic run
+        assert float(bends["compression_mean_m"]) == pytest.approx(2.75e-3)
+        assert float(straights["compression_mean_m"]) == pytest.approx(1.25e-3)
+    summary = _rows(out_dir / "summary.csv")[0]
+    assert summary["drivetrain"] == "ood3" and float(summary["mu_deg"]) == pytest.approx(mu_deg)
+    assert summary["completed"] == "True"
+    assert float(summary["expected_time_s"]) == pytest.approx((paper.length - 0.2) / V, rel=1e-6)
+    assert float(summary["measured_time_s"]) == pytest.approx((paper.length - 0.2) / V, abs=2.0 / RATE)
+    text = (out_dir / "table.md").read_text()
+    a = _row(rows, "bends", "track_a")
+    assert f"| **bends** | A | {float(a['sim_mean_mps']) * 1000:.2f} | {float(a['theory_mps']) * 1000:.2f} |" in text
+    assert "| bends" not in capsys.readouterr().err
+
+
+def test_figures_and_markdown_are_written(tmp_path, paper, network_path):
+    bag = _bag(tmp_path, paper, network_path, 30)
+    out = tmp_path / "out"
+    report = analyze_bags([bag], out)
+    names = {p.name for p in report.files}
+    assert names == {"sections.csv", "summary.csv", "table.md", "speeds.png", "slip.png", "compression.png",
+                     "path3d.png"}
+    for p in report.files:
+        assert p.parent == out and p.stat().st_size > 0
+    assert (out / "speeds.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_known_slip_and_drag_give_their_ratio_and_ape(tmp_path, paper, network_path):
+    # track B spins 5 % fast (slip), track C 4 % slow (drag) over the ground speed everywhere
+    bag = _bag(tmp_path, paper, network_path, 0, track_factor=lambda t, s: np.tile([1.0, 1.05, 0.96], (t.size, 1)))
+    result = analyze_bag(bag, AnalysisOptions(speed=V, slip_threshold=0.03))
+    bends = next(st for st in result.stats if st.label == "bends")
+    np.testing.assert_allclose(bends.steady.ape, [0.0, 5.0, 4.0], atol=1e-6)
+    np.testing.assert_allclose(bends.steady.extras["slip"], [0.0, 0.05 / 1.05, -0.04], atol=1e-9)
+    np.testing.assert_allclose(bends.steady.extras["slip_fraction"], [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(bends.steady.extras["drag_fraction"], [0.0, 0.0, 1.0])
+
+
+def test_friction_work_of_a_constant_force_and_sliding(tmp_path, paper, network_path):
+    bag = _bag(tmp_path, paper, network_path, 0, friction_force=(-3.0, 0.0), sliding=(0.002, 0.0))
+    result = analyze_bag(bag)
+    duration = result.t[-1] - result.t[0]
+    np.testing.assert_allclose(result.work.totals()["friction_work"], 3.0 * 0.002 * duration, rtol=1e-9)
+    np.testing.assert_allclose(result.work.totals()["slip_distance"], 0.002 * duration, rtol=1e-9)
+    per_section = sum(result.work.totals(i)["friction_work"] for i in range(len(paper.sections)))
+    np.testing.assert_allclose(per_section, 3.0 * 0.002 * duration, rtol=1e-9)
+
+
+def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
+    # log times far from sim time (a recorder stamping wall time): /mpc3/progress is mapped through the stamps
+    bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013)
+    data = read_bag(bag)
+    run = bf.constant_speed_run(paper, math.radians(30), V, rate_hz=RATE)
+    np.testing.assert_allclose(data.t, run.t, atol=1e-9)
+    np.testing.assert_allclose(data.s, run.s, atol=1e-9)
+    assert data.custom["mpc3.drivetrain"] == "ood3"
+    result = analyze_bag(bag)
+    bends = next(st for st in result.stats if st.label == "bends")
+    np.testing.assert_allclose(bends.steady.mean * 1000, KIM[30], atol=0.02)
+
+
+def test_standing_start_is_left_out(tmp_path, paper, network_path):
+    bag = _bag(tmp_path, paper, network_path, 0, t_before=3.0)
+    result = analyze_bag(bag)
+    straights = next(st for st in result.stats if st.label == "straights")
+    np.testing.assert_allclose(straights.steady.mean, V, rtol=1e-9)
+    assert result.traversal.measured_time == pytest.approx((paper.length - 0.2) / V, abs=2.0 / RATE)
+    assert not result.running[0]
+
+
+def test_theory_at_the_measured_mu_and_overrides(tmp_path, paper, network_path):
+    # the bag names no orientation: the theory follows the measured mu (30 deg here), with a warning
+    custom = {"mpc3.network_config": str(network_path)}
+    bag = _bag(tmp_path, paper, network_path, 30, custom=custom)
+    result = analyze_bag(bag)
+    assert result.params.orientation is None and any("measured" in w for w in result.warnings)
+    bends = next(st for st in result.stats if st.label == "bends")
+    np.testing.assert_allclose(bends.steady.ape, 0.0, atol=1e-6)
+    # --orientation-deg 0 against a run at 30 deg: track A at theory 33.69 but running 35.91
+    forced = analyze_bag(bag, AnalysisOptions(orientation_deg=0.0))
+    bends0 = next(st for st in forced.stats if st.label == "bends")
+    assert bends0.steady.ape[0] == pytest.approx(abs(35.91 - 33.69) / 33.69 * 100, abs=0.1)
+
+
+def test_several_bags_give_a_comparison(tmp_path, paper, network_path):
+    bags = [_bag(tmp_path, paper, network_path, mu, name=f"run_mu{mu}") for mu in (0, 60)]
+    out = tmp_path / "cmp"
+    assert analyze.main([*map(str, bags), "--out", str(out), "--quiet"]) == 0
+    rows = _rows(out / "comparison.csv")
+    assert len(rows) == 2 * 2 * 3
+    assert {r["bag"] for r in rows} == {"run_mu0", "run_mu60"}
+    a60 = next(r for r in rows if r["bag"] == "run_mu60" and r["group"] == "bends" and r["track"] == "track_a")
+    assert float(a60["sim_mean_mps"]) * 1000 == pytest.approx(41.96, abs=0.02)
+    for name in ("comparison.md", "comparison_speeds.png", "comparison_slip.png"):
+        assert (out / name).stat().st_size > 0
+    assert (out / "run_mu0" / "sections.csv").is_file() and (out / "run_mu60" / "speeds.png").is_file()
+
+
+def _fails(args, capsys, *needles):
+    assert analyze.main([*map(str, args), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1, err
+    for needle in needles:
+        assert needle in lines[0], lines[0]
+    assert "Traceback" not in err
+
+
+def test_missing_path(tmp_path, capsys):
+    _fails([tmp_path / "nope"], capsys, "nope", "no such file or directory")
+
+
+def test_empty_bag(tmp_path, capsys):
+    _fails([bf.write_empty_bag(tmp_path / "empty")], capsys, "empty bag")
+
+
+def test_foreign_bags(tmp_path, capsys):
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "notes.txt").write_text("hello")
+    _fails([plain], capsys, "plain", "not a rosbag2 bag")
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "metadata.yaml").write_text("rosbag2_bagfile_information: {version: 9}\n")
+    _fails([broken], capsys, "broken", "not a readable rosbag2 bag")
+    text = tmp_path / "data.csv"
+    text.write_text("1,2,3\n")
+    _fails([text], capsys, "data.csv", "not a readable rosbag2 bag")
+    fake = tmp_path / "fake.mcap"
+    fake.write_bytes(b"this is no mcap file at all" * 10)
+    _fails([fake], capsys, "fake.mcap")
+
+
+def test_bag_without_the_needed_topics(tmp_path, paper, network_path, capsys):
+    bag = _bag(tmp_path, paper, network_path, 0, omit_topics=("/odom", "/mpc3/track_b/contact"))
+    _fails([bag], capsys, "lacks the topics", "/odom", "/mpc3/track_b/contact")
+
+
+def test_bag_without_its_network(tmp_path, paper, network_path, capsys):
+    bag = _bag(tmp_path, paper, network_path, 0, custom={"mpc3.orientation_deg": "0.0"})
+    _fails([bag], capsys, "--network")
+    assert analyze.main([str(bag), "--network", str(network_path), "--quiet", "--no-figures"]) == 0
+    _fails([bag, "--network", str(tmp_path / "missing.yaml")], capsys, "missing.yaml", "file not found")
+
+
+def test_bad_options(tmp_path, capsys):
+    _fails([tmp_path, "--speed", "-1"], capsys, "--speed", "must be > 0")
+    _fails([tmp_path, "--measured-mu", "--orientation-deg", "30"], capsys, "exclude each other")
+
+
+def test_cli_process_exits_2_without_traceback(tmp_path):
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(REPO / "src" / p) for p in ("mpc3_sim", "mpc3_monitor")))
+    proc = subprocess.run([sys.executable, "-m", "mpc3_monitor.analyze", str(tmp_path / "none")], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr and "no such file or directory" in proc.stderr

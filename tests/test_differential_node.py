@@ -1,0 +1,271 @@
+"""The installed differential node over real DDS, driven by synthetic joint states from an in-test node."""
+
+from __future__ import annotations
+
+import math
+import signal
+from pathlib import Path
+
+import pytest
+from conftest import wait_for
+from nodeproc import NodeProcess
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = REPO / "config" / "params" / "differential.yaml"
+TRACKS = ("track_a", "track_b", "track_c")
+OTHER_JOINTS = [f"track_{x}_roller_{i}" for x in "abc" for i in range(3)] + \
+    [f"module_{x}_{k}" for x in "abc" for k in ("slide", "tilt")]
+DT = 1.0 / 240.0
+K, J = 20.0, 2.0
+W_IN = 12.566
+
+pytestmark = pytest.mark.ros
+
+
+class Harness:
+    """Plays the simulator: publishes /joint_states and waits for the one torque reply with the same stamp."""
+
+    def __init__(self, context):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64
+
+        qos = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        deep = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+        self.JointState, self.Float64 = JointState, Float64
+        self.node = rclpy.create_node("fake_sim", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.js_pub = self.node.create_publisher(JointState, "/joint_states", qos)
+        self.cmd_pub = self.node.create_publisher(Float64, "/mpc3/motor/command", qos)
+        self.torques: dict[int, object] = {}
+        self.motor: dict[int, object] = {}
+        self.gears: dict[int, object] = {}
+        self.replies: list[int] = []
+        self.diagnostics: list = []
+        self.subs = [
+            self.node.create_subscription(JointState, "/mpc3/track_torque_command", self._on_torque, deep),
+            self.node.create_subscription(JointState, "/mpc3/motor/state",
+                                          lambda m: self.motor.__setitem__(self.key(m), m), deep),
+            self.node.create_subscription(JointState, "/mpc3/differential/gear_speeds",
+                                          lambda m: self.gears.__setitem__(self.key(m), m), deep),
+            self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, deep),
+        ]
+        self.n = 0
+        self.sent = 0
+
+    @staticmethod
+    def key(msg) -> int:
+        return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+    def _on_torque(self, msg) -> None:
+        self.torques[self.key(msg)] = msg
+        self.replies.append(self.key(msg))
+
+    def spin(self, timeout: float = 0.05) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def wait_connected(self) -> None:
+        wait_for(lambda: self.js_pub.get_subscription_count() >= 1 and self.cmd_pub.get_subscription_count() >= 1
+                 and all(s.get_publisher_count() >= 1 for s in self.subs),
+                 30.0, self.spin, "the differential node to connect")
+
+    def command(self, value: float) -> None:
+        self.cmd_pub.publish(self.Float64(data=value))
+
+    def joint_state(self, speeds, stamp_ns: int, names=None):
+        msg = self.JointState(name=list(names if names is not None else [*OTHER_JOINTS[:4], *TRACKS,
+                                                                          *OTHER_JOINTS[4:]]))
+        vel = {"track_a": speeds[0], "track_b": speeds[1], "track_c": speeds[2]}
+        msg.position = [0.0] * len(msg.name)
+        msg.velocity = [float(vel.get(n, 0.3)) for n in msg.name]
+        msg.effort = [0.0] * len(msg.name)
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
+        return msg
+
+    def step(self, speeds, stamp_ns: int | None = None):
+        """Publish one joint state; return (torque reply, motor state) with its stamp."""
+        if stamp_ns is None:
+            self.n += 1
+            stamp_ns = round(self.n * DT * 1e9)
+        self.js_pub.publish(self.joint_state(speeds, stamp_ns))
+        self.sent += 1
+        wait_for(lambda: stamp_ns in self.torques and stamp_ns in self.motor and stamp_ns in self.gears,
+                 10.0, self.spin, f"the reply to the joint state stamped {stamp_ns} ns")
+        return self.torques[stamp_ns], self.motor[stamp_ns]
+
+    def run_until(self, speeds, condition, what: str, limit: int = 2000):
+        """Step at fixed speeds until condition(torque, motor) holds (bounded by `limit` steps)."""
+        for _ in range(limit):
+            torque, motor = self.step(speeds)
+            if condition(torque, motor):
+                return torque, motor
+        raise AssertionError(f"not reached in {limit} steps: {what}")
+
+    def set_parameter(self, name: str, value):
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(SetParameters, "/mpc3_differential/set_parameters")
+        wait_for(client.service_is_ready, 20.0, self.spin, "the parameter service")
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+        wait_for(future.done, 10.0, self.spin, f"setting {name}")
+        self.node.destroy_client(client)
+        return future.result().results[0]
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def harness(rclpy_context):
+    h = Harness(rclpy_context)
+    yield h
+    h.close()
+
+
+def start(node_env, tmp_path, **parameters) -> NodeProcess:
+    return NodeProcess("mpc3_differential", "differential_node", node_env, tmp_path, params_files=[PARAMS],
+                       parameters=parameters)
+
+
+def efforts(msg) -> list[float]:
+    assert list(msg.name) == list(TRACKS)
+    return list(msg.effort)
+
+
+def test_ood3_torques_are_equal_and_k_tau_u_over_3j_under_any_track_speeds(node_env, tmp_path, harness):
+    with start(node_env, tmp_path, side_gear_inertia=0.0) as proc:
+        harness.wait_connected()
+        torque, motor = harness.step((0.0, 0.0, 0.0))
+        assert efforts(torque) == [0.0, 0.0, 0.0]          # no command yet: hold zero speed, at rest
+        harness.command(W_IN)
+        # The servo drives the input shaft, seen through the tracks: torques positive once the command arrived.
+        harness.run_until((1.0, 1.0, 1.0), lambda t, m: m.effort[0] > 0.0, "the command to take effect")
+        for speeds in ((1.0, 1.0, 1.0), (0.0, 1.5, 1.5), (1.0, 1.0, 3.0), (1.2566, 1.2566, 1.2566)):
+            for _ in range(5):
+                torque, motor = harness.step(speeds)
+                tau_u = motor.effort[0]
+                assert efforts(torque) == pytest.approx([K * tau_u / (3 * J)] * 3, rel=1e-12, abs=1e-15)
+                assert motor.name == ["input_shaft"]
+                assert motor.velocity[0] == pytest.approx(K / J * sum(speeds) / 3, rel=1e-12)
+                assert list(torque.velocity) == pytest.approx(list(speeds))
+        gears = harness.gears[harness.key(torque)]
+        assert "side_s12" in gears.name and "ring_r4" in gears.name and len(gears.name) == 22
+        speed = dict(zip(gears.name, gears.velocity, strict=True))
+        assert speed["ring_r1"] == pytest.approx(motor.velocity[0] / K)
+        assert speed["output_o1"] == pytest.approx(1.2566)
+        # Exactly one reply per joint state, each with its stamp.
+        wait_for(lambda: len(harness.replies) >= harness.sent, 5.0, harness.spin, "all replies")
+        harness.spin(0.2)
+        assert len(harness.replies) == harness.sent == len(set(harness.replies))
+        assert proc.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in proc.log()
+
+
+def test_rigid_held_track_gets_more_torque_than_the_free_ones(node_env, tmp_path, harness):
+    with start(node_env, tmp_path, drivetrain="rigid") as proc:
+        harness.wait_connected()
+        harness.step((0.0, 0.0, 0.0))
+        harness.command(W_IN)
+        torque, _ = harness.run_until((0.0, 1.2566, 1.2566), lambda t, m: t.effort[0] > 0.5,
+                                      "the held track to be loaded")
+        tau = efforts(torque)
+        assert tau[0] > tau[1] and tau[0] > tau[2]
+        assert proc.stop(signal.SIGINT) == 0
+        assert "Traceback" not in proc.log()
+
+
+def test_mrinspect_gives_track_a_half_the_torque(node_env, tmp_path, harness):
+    with start(node_env, tmp_path, drivetrain="mrinspect", side_gear_inertia=0.0) as proc:
+        harness.wait_connected()
+        harness.command(W_IN)
+        torque, motor = harness.run_until((1.0, 1.0, 1.0), lambda t, m: m.effort[0] > 0.0, "the command")
+        tau = efforts(torque)
+        assert tau[0] == pytest.approx(2 * tau[1]) and tau[1] == pytest.approx(tau[2])
+        assert sum(tau) == pytest.approx(K / J * motor.effort[0])
+        assert proc.stop(signal.SIGTERM) == 0
+
+
+def test_bad_commands_and_joint_states_are_refused_and_the_node_keeps_running(node_env, tmp_path, harness):
+    with start(node_env, tmp_path, side_gear_inertia=0.0, max_acceleration=1e6) as proc:
+        harness.wait_connected()
+        harness.command(W_IN)
+        harness.run_until((0.0, 0.0, 0.0), lambda t, m: m.effort[0] > 0.0, "the command")
+        # Shaft at the setpoint: no error; a NaN must not replace the 12.566 rad/s setpoint.
+        speeds = (1.2566, 1.2566, 1.2566)
+        torque_before, _ = harness.step(speeds)
+        harness.command(math.nan)
+        harness.command(math.inf)
+        wait_for(lambda: "refused" in proc.log(), 10.0, harness.spin, "the refusal warning")
+        torque_after, motor = harness.step(speeds)
+        assert efforts(torque_after) == pytest.approx(efforts(torque_before), abs=1e-6)
+        # Beyond max_speed (20 rad/s): clamped, with a warning; reverse is allowed.
+        harness.command(-1e6)
+        wait_for(lambda: "clamped" in proc.log(), 10.0, harness.spin, "the clamp warning")
+        harness.run_until(speeds, lambda t, m: m.effort[0] < 0.0, "the reverse command")
+        # A joint state without the drive joints gets no reply; the next good one does.
+        stamp_bad = round(9000 * DT * 1e9)
+        harness.js_pub.publish(harness.joint_state((0, 0, 0), stamp_bad, names=OTHER_JOINTS))
+        harness.step(speeds)
+        harness.spin(0.2)
+        assert stamp_bad not in harness.torques
+        wait_for(lambda: "without velocities" in proc.log(), 10.0, harness.spin, "the missing-track warning")
+        # A stamp that goes backwards is a sim reset: the drivetrain starts again from rest.
+        _, motor = harness.step(speeds, stamp_ns=round(0.5 * DT * 1e9))
+        assert motor.position[0] == 0.0
+        assert proc.proc.poll() is None
+        assert proc.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in proc.log()
+
+
+def test_parameters_are_validated_at_run_time(node_env, tmp_path, harness):
+    with start(node_env, tmp_path) as proc:
+        harness.wait_connected()
+        result = harness.set_parameter("drivetrain", "rigid")
+        assert not result.successful and "read-only" in result.reason
+        result = harness.set_parameter("motor_torque_limit", 1000.0)
+        assert not result.successful and "motor_torque_limit" in result.reason
+        result = harness.set_parameter("servo_kp", 0.01)
+        assert result.successful
+        result = harness.set_parameter("motor_torque_limit", 0.001)
+        assert result.successful
+        harness.command(W_IN)
+        harness.run_until((0.0, 0.0, 0.0), lambda t, m: m.effort[0] > 0.0, "the command")
+        _, motor = harness.step((0.0, 0.0, 0.0))
+        assert motor.effort[0] == pytest.approx(0.001)
+        assert proc.stop(signal.SIGTERM) == 0
+
+
+def test_diagnostics_name_the_drivetrain(node_env, tmp_path, harness):
+    with start(node_env, tmp_path) as proc:
+        harness.wait_connected()
+        harness.step((0.0, 0.0, 0.0))
+        wait_for(lambda: any(s.name.startswith("mpc3_differential") for d in harness.diagnostics
+                             for s in d.status), 10.0, harness.spin, "diagnostics")
+        status = next(s for d in harness.diagnostics for s in d.status if s.name.startswith("mpc3_differential"))
+        values = {kv.key: kv.value for kv in status.values}
+        assert values["drivetrain"] == "ood3" and values["command age (s)"] == "never"
+        assert status.level in (1, b"\x01")    # WARN: no command yet
+        assert proc.stop(signal.SIGTERM) == 0
+
+
+@pytest.mark.parametrize(("parameters", "needle"), [
+    ({"k": -1.0}, "parameter 'k'"),
+    ({"drivetrain": "tank"}, "parameter 'drivetrain'"),
+    ({"max_acceleration": 0.0}, "parameter 'max_acceleration'"),
+    ({"drivetrain": "predefined", "network_config": "networks/missing.yaml"}, "parameter 'network_config'"),
+])
+def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp_path, parameters, needle):
+    proc = NodeProcess("mpc3_differential", "differential_node", node_env, tmp_path, params_files=[PARAMS],
+                       parameters=parameters)
+    with proc:
+        assert proc.proc.wait(30) == 2
+        log = proc.log()
+        errors = [line for line in log.splitlines() if "ERROR" in line]
+        assert len(errors) == 1 and needle in errors[0]
+        assert "allowed" in errors[0] or "file not found" in errors[0]
+        assert "Traceback" not in log

@@ -1,0 +1,100 @@
+"""Kim et al. track speeds against the paper's numbers, the closed-form mean, and the network lookup."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from mpc3_sim.config import config_dir, load_network
+from mpc3_sim.geometry import PipeNetwork
+from mpc3_sim.kinematics import (
+    TRACK_NAMES,
+    kim_track_speeds,
+    mean_track_speed,
+    robot_path_length,
+    theoretical_track_speeds,
+    track_angles,
+    track_path_radius,
+)
+
+V = 0.05024  # m/s, the paper's mean track speed
+R = 0.4188  # m, bend centreline radius
+r = 0.1379  # m, contact radius
+
+
+def paper() -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(config_dir() / "networks" / "paper.yaml"))
+
+
+def test_track_names_and_angles():
+    assert TRACK_NAMES == ("track_a", "track_b", "track_c")
+    np.testing.assert_allclose(track_angles(0.3), [0.3, 0.3 + 2 * math.pi / 3, 0.3 + 4 * math.pi / 3])
+
+
+@pytest.mark.parametrize(
+    ("mu_deg", "expected_mm_s"),
+    [(0, (33.69, 58.51, 58.51)), (30, (35.91, 64.57, 50.24)), (60, (41.96, 66.78, 41.96))],
+)
+def test_paper_values(mu_deg, expected_mm_s):
+    speeds = kim_track_speeds(V, R, r, math.radians(mu_deg)) * 1000.0
+    np.testing.assert_allclose(speeds, expected_mm_s, atol=0.02)
+
+
+def test_path_radius_is_the_track_circle():
+    np.testing.assert_allclose(track_path_radius(R, r, 0.0), [R - r, R + r / 2, R + r / 2])
+    np.testing.assert_allclose(kim_track_speeds(V, R, r, 0.0), V * track_path_radius(R, r, 0.0) / R)
+
+
+def test_plane_shifts_the_orientation():
+    for mu, plane in [(0.2, 0.5), (1.0, -2.0), (3.0, math.pi)]:
+        np.testing.assert_allclose(kim_track_speeds(V, R, r, mu, plane), kim_track_speeds(V, R, r, mu - plane))
+    # a bend turning toward b (plane 90 deg) at mu = 90 deg puts track A on its inner side
+    np.testing.assert_allclose(kim_track_speeds(V, R, r, math.pi / 2, math.pi / 2)[0], V * (R - r) / R)
+
+
+@given(
+    v=st.floats(-1.0, 1.0), bend=st.floats(0.2, 5.0), contact=st.floats(0.0, 0.19),
+    mu=st.floats(-10.0, 10.0), plane=st.floats(-10.0, 10.0),
+)
+def test_three_tracks_average_to_v(v, bend, contact, mu, plane):
+    speeds = kim_track_speeds(v, bend, contact, mu, plane)
+    assert mean_track_speed(speeds) == pytest.approx(v, abs=1e-12)
+    assert np.all(np.sign(speeds) * np.sign(v) >= 0)  # R > r: no track runs backward
+
+
+def test_invalid_radii_refused():
+    with pytest.raises(ValueError):
+        kim_track_speeds(V, 0.0, r, 0.0)
+    with pytest.raises(ValueError):
+        kim_track_speeds(V, R, -0.1, 0.0)
+    with pytest.raises(ValueError):
+        mean_track_speed(np.ones(2))
+
+
+def test_mean_track_speed_vectorised():
+    speeds = np.stack([kim_track_speeds(V, R, r, mu) for mu in np.linspace(0, 2, 5)])
+    np.testing.assert_allclose(mean_track_speed(speeds), np.full(5, V))
+
+
+def test_theoretical_speeds_along_the_paper_network():
+    net = paper()
+    mu = math.radians(30)
+    starts = net.section_starts
+    np.testing.assert_allclose(theoretical_track_speeds(net, 0.2, mu, V), [V] * 3)
+    for s in (starts[1] + 0.1, starts[3] + 0.5):  # elbow and U-bend: same inner side, same speeds
+        np.testing.assert_allclose(theoretical_track_speeds(net, s, mu, V) * 1000, [35.91, 64.57, 50.24], atol=0.02)
+    np.testing.assert_allclose(theoretical_track_speeds(net, starts[2] + 0.1, mu, V), [V] * 3)
+    np.testing.assert_allclose(theoretical_track_speeds(net, net.length + 0.1, mu, V), [V] * 3)
+    np.testing.assert_allclose(theoretical_track_speeds(net, -0.1, mu, V), [V] * 3)
+
+
+def test_robot_path_length_paper():
+    net = paper()
+    assert robot_path_length(net, 0.200) == pytest.approx(2.82349, abs=1e-4)
+    with pytest.raises(ValueError):
+        robot_path_length(net, -0.1)
+    with pytest.raises(ValueError):
+        robot_path_length(net, net.length)

@@ -1,0 +1,96 @@
+"""Setpoint limiter, PI speed servo with anti-windup, and the motor's closed loop on the reflected track inertia."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from mpc3_differential.motor import PAPER_INPUT_SPEED, Motor, SpeedServo
+from mpc3_differential.speed_limiter import SpeedLimiter
+
+DT = 1.0 / 240.0
+
+
+@given(st.floats(-1e3, 1e3, allow_nan=False), st.lists(st.floats(0.0, 0.1), min_size=1, max_size=20))
+def test_limiter_bounds_speed_and_acceleration(target, dts):
+    lim = SpeedLimiter(max_speed=20.0, max_acceleration=60.0)
+    prev = 0.0
+    for dt in dts:
+        value = lim.limit(target, dt)
+        assert abs(value) <= 20.0
+        assert abs(value - prev) <= 60.0 * dt + 1e-12
+        prev = value
+
+
+def test_limiter_reaches_the_clamped_target_and_without_rate_limit_jumps():
+    lim = SpeedLimiter(max_speed=5.0, max_acceleration=10.0)
+    for _ in range(100):
+        lim.limit(-50.0, 0.01)
+    assert lim.value == -5.0
+    free = SpeedLimiter(max_speed=5.0, max_acceleration=math.inf)
+    assert free.limit(3.0, 0.0) == 3.0
+
+
+def test_servo_saturates_and_does_not_wind_up():
+    servo = SpeedServo(kp=7.2e-3, ki=0.072, torque_limit=0.25)
+    for _ in range(2000):            # shaft stalled, large error: saturated for 8 s
+        tau = servo.update(12.566, 0.0, DT)
+    assert tau == 0.25 and servo.saturated
+    # The integral stopped where the output reached the limit (a wound-up one would sit at the limit or beyond).
+    assert servo.integral == pytest.approx(0.25 - 7.2e-3 * 12.566)
+    # At the setpoint the output leaves the limit at once.
+    assert servo.update(12.566, 12.566, DT) < 0.25 and not servo.saturated
+
+
+def test_servo_zero_dt_integrates_nothing():
+    servo = SpeedServo(kp=1.0, ki=100.0, torque_limit=10.0)
+    assert servo.update(2.0, 1.0, 0.0) == pytest.approx(1.0)
+    assert servo.integral == 0.0
+
+
+def _closed_loop(inertia: float, load: float, seconds: float = 1.5):
+    """Input shaft with the tracks' inertia reflected to it (kg m^2) and a constant load torque (N m)."""
+    motor = Motor.create()
+    w, out = 0.0, []
+    for n in range(int(seconds / DT)):
+        tau = motor.step(PAPER_INPUT_SPEED, w, DT if n else 0.0)
+        w += (tau - load) / inertia * DT
+        out.append(w)
+    return np.array(out), motor
+
+
+@pytest.mark.parametrize(("inertia", "load"), [(4.5e-5, 0.0), (8e-5, 0.0), (8e-5, 0.086)])
+def test_servo_settles_well_under_a_second_without_oscillation(inertia, load):
+    """Tracks in air (3 x 1.5e-3 kg m^2 reflected by (j/k)^2) up to the 2.2 kg robot on them, climbing."""
+    w, motor = _closed_loop(inertia, load)
+    target = PAPER_INPUT_SPEED
+    outside = np.nonzero(np.abs(w - target) > 0.02 * target)[0]
+    settle = (outside[-1] + 1) * DT
+    assert settle < 0.4
+    assert w.max() < 1.05 * target
+    # No oscillation: after first reaching the target, the error changes sign at most once.
+    err = w[np.argmax(w >= 0.98 * target):] - target
+    signs = np.sign(err[np.abs(err) > 1e-4])
+    assert np.count_nonzero(np.diff(signs)) <= 1
+    assert abs(w[-1] - target) < 1e-3 * target
+    assert motor.state.position > 0 and not motor.state.saturated
+    print(f"J={inertia:g} load={load:g}: settles in {settle:.3f} s, overshoot {(w.max() / target - 1) * 100:.2f} %")
+
+
+def test_torque_limit_holds_against_an_overload():
+    w, motor = _closed_loop(8e-5, 0.4, seconds=0.5)   # load above the 0.25 N m limit: the shaft runs backwards
+    assert motor.state.saturated and motor.state.effort == pytest.approx(0.25)
+    assert w[-1] < 0
+
+
+def test_retune_and_reset():
+    motor = Motor.create()
+    motor.step(10.0, 0.0, DT)
+    motor.tune(kp=0.05, ki=0.1, torque_limit=0.1, max_speed=5.0, max_acceleration=1e6)
+    tau = motor.step(10.0, 0.0, DT)
+    assert motor.state.setpoint == 5.0 and tau == pytest.approx(0.1)
+    motor.reset()
+    assert motor.state.position == 0.0 and motor.limiter.value == 0.0 and motor.servo.integral == 0.0

@@ -1,0 +1,82 @@
+"""Inner-wall mesh: facets at the inner radius, normals toward the axis, ring spacing, open ends, patches."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import REPO
+from mpc3_sim.config import load_network
+from mpc3_sim.geometry import PipeNetwork
+from mpc3_sim.pipe_mesh import ring_arc_lengths, wall_mesh, wall_meshes
+
+
+def _net(name: str) -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(REPO / "config" / "networks" / f"{name}.yaml"))
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return _net("paper")
+
+
+def test_rings_every_20_mm_and_2_degrees_with_section_boundaries(paper):
+    s = ring_arc_lengths(paper)
+    assert s[0] == 0.0 and s[-1] == pytest.approx(paper.length)
+    for start in paper.section_starts:
+        assert np.min(np.abs(s - start)) < 1e-12
+    gaps = np.diff(s)
+    for sec in paper.sections:
+        inside = (s[:-1] >= sec.s_start - 1e-12) & (s[1:] <= sec.s_end + 1e-12)
+        limit = 0.02 if sec.kind == "straight" else min(0.02, sec.radius * math.radians(2))
+        assert gaps[inside].max() <= limit + 1e-12
+
+
+def test_normals_point_to_the_axis_and_facets_lie_at_the_inner_radius(paper):
+    v, t = wall_mesh(paper)
+    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
+    normals = np.cross(b - a, c - a)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    centres = (a + b + c) / 3
+    rng = np.random.default_rng(1)
+    rings = ring_arc_lengths(paper)
+    for i in rng.choice(len(t), 400, replace=False):
+        j = int(t[i].min()) // 48                     # the triangle spans rings j and j + 1
+        frame = paper.frame_at(0.5 * (rings[j] + rings[j + 1]))
+        to_axis = frame.position - centres[i]
+        to_axis -= (to_axis @ frame.tangent) * frame.tangent
+        assert normals[i] @ to_axis > 0.99 * np.linalg.norm(to_axis)
+        # the facet's plane passes at the inner radius from the axis (vertices at r / cos(pi / 48))
+        assert abs(normals[i] @ (a[i] - frame.position)) == pytest.approx(paper.inner_radius, rel=2e-3)
+
+
+def test_entry_and_exit_are_open(paper):
+    v, t = wall_mesh(paper)
+    edges = np.sort(np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = uniq[counts == 1]
+    assert len(boundary) == 2 * 48
+    last = len(ring_arc_lengths(paper)) - 1
+    rings = np.unique(boundary) // 48
+    assert set(rings.tolist()) == {0, last}
+    for i in np.unique(boundary):
+        frame = paper.frame_at(0.0 if i // 48 == 0 else paper.length)
+        assert abs((v[i] - frame.position) @ frame.tangent) < 1e-9
+
+
+def test_friction_patch_is_a_separate_mesh_on_its_strip():
+    net = _net("paper_low_friction")
+    meshes = wall_meshes(net)
+    assert [m.friction for m in meshes] == [None, 0.1]
+    whole = wall_mesh(net)[1]
+    assert sum(len(m.indices) for m in meshes) == len(whole)
+    patch = meshes[1]
+    centres = patch.vertices[patch.indices].mean(axis=1)
+    for c in centres[::7]:
+        proj = net.project(c)
+        f = proj.frame
+        d = c - f.position
+        angle = math.degrees(math.atan2(d @ f.binormal, d @ f.normal))
+        assert proj.section_index in (1, 3)
+        assert -40.0 - 1e-6 <= angle <= 40.0 + 1e-6

@@ -1,0 +1,149 @@
+"""The PyBullet world: insertion state, determinism, reset, contacts, and a short vertical climb."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import REPO
+from mpc3_sim.config import load_network, load_robot
+from mpc3_sim.geometry import PipeNetwork
+from mpc3_sim.world import SimWorld, WorldSettings
+
+ROBOT = load_robot(REPO / "config" / "robot.yaml")
+TRACK_RATE = 12.0 * 2.0 * math.pi / 60.0      # rad/s: 12 rpm, the 3-OOD's output at 120 rpm input
+V_TRACK = TRACK_RATE * 0.04                     # 50.27 mm/s
+
+
+def network(name: str = "paper") -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(REPO / "config" / "networks" / f"{name}.yaml"))
+
+
+class MeanAngleServo:
+    """Test driver: EQUAL torque on the three tracks, a spring-damper pulling the mean track angle to 12 rpm x t."""
+
+    def __init__(self, stiffness: float = 2.0, damping: float = 0.1, limit: float = 1.5) -> None:
+        self.k, self.d, self.limit = stiffness, damping, limit
+
+    def torque(self, t: float, angles: np.ndarray, speeds: np.ndarray) -> float:
+        tau = self.k * (TRACK_RATE * t - angles.mean()) + self.d * (TRACK_RATE - speeds.mean())
+        return float(np.clip(tau, -self.limit, self.limit))
+
+    def drive(self, world: SimWorld, seconds: float, each=None) -> None:
+        end = world.time + seconds
+        while world.time < end - 1e-12:
+            js = world.joint_state()
+            world.step([self.torque(world.time, js.position[:3], js.velocity[:3])] * 3)
+            if each is not None:
+                each(world)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return network()
+
+
+@pytest.mark.parametrize("mu_deg", [0.0, 30.0, 200.0])
+def test_insertion_state(paper, mu_deg):
+    with SimWorld(ROBOT, paper, mu_deg) as w:
+        pr = w.progress()
+        assert pr.s == pytest.approx(0.1, abs=1e-9)
+        assert pr.offset == pytest.approx(0.0, abs=1e-9)
+        assert math.degrees(pr.mu) == pytest.approx(mu_deg, abs=1e-6)
+        js = w.joint_state()
+        assert js.names == w.joint_names
+        idx = [w.joint_names.index(f"module_{x}_slide") for x in "abc"]
+        assert js.position[idx] == pytest.approx([0.00125] * 3)
+        assert np.all(js.velocity == 0.0)
+        assert w.time == 0.0 and w.step_count == 0
+        # module A's contact direction is at mu about t from n
+        f = paper.frame_at(0.1)
+        pos_a = w.module_poses()[0][0]
+        d = pos_a - f.position
+        assert math.degrees(math.atan2(d @ f.binormal, d @ f.normal)) % 360 == pytest.approx(mu_deg, abs=1e-6)
+
+
+def test_same_torques_give_bit_identical_states(paper):
+    worlds = [SimWorld(ROBOT, paper, 30.0) for _ in range(2)]
+    servo = MeanAngleServo()
+    try:
+        for _ in range(240):
+            js = worlds[0].joint_state()
+            tau = servo.torque(worlds[0].time, js.position[:3], js.velocity[:3])
+            for w in worlds:
+                w.step([tau, tau, tau])
+        a, b = (w.joint_state() for w in worlds)
+        assert np.array_equal(a.position, b.position) and np.array_equal(a.velocity, b.velocity)
+        assert np.array_equal(worlds[0].body_state().position, worlds[1].body_state().position)
+        first = worlds[0].joint_state()
+        worlds[0].reset()
+        assert worlds[0].time == 0.0
+        for _ in range(240):
+            js = worlds[0].joint_state()
+            worlds[0].step([servo.torque(worlds[0].time, js.position[:3], js.velocity[:3])] * 3)
+        assert np.array_equal(worlds[0].joint_state().position, first.position)
+    finally:
+        for w in worlds:
+            w.close()
+
+
+def test_vertical_climb_track_speeds_and_traction(paper):
+    with SimWorld(ROBOT, paper, 0.0) as w:
+        servo = MeanAngleServo()
+        servo.drive(w, 2.0)
+        speeds = []
+        servo.drive(w, 2.0, each=lambda world: speeds.append(world.joint_state().velocity[:3] * 0.04))
+        mean = np.mean(speeds, axis=0)
+        assert mean == pytest.approx([V_TRACK] * 3, rel=0.01)
+        pr = w.progress()
+        assert pr.s == pytest.approx(0.1 + 4.0 * V_TRACK, abs=0.01)
+        assert pr.offset < 1e-3
+        contacts = w.contacts()
+        assert all(c.in_contact for c in contacts)
+        # the wall's friction carries the weight; the springs set the normal force (F0 + k x)
+        assert sum(c.friction_along for c in contacts) == pytest.approx(ROBOT.mass * 9.81, rel=0.1)
+        s = ROBOT.module.spring
+        js = w.joint_state()
+        for i, c in enumerate(contacts):
+            q = js.position[w.joint_names.index(f"module_{'abc'[i]}_slide")]
+            assert c.normal_force == pytest.approx(s.pretension + s.stiffness * q, rel=0.1)
+            assert abs(c.slip_velocity_along) < 2e-3
+            assert c.ground_speed == pytest.approx(V_TRACK, rel=0.05)
+            assert np.allclose(c.frame.T @ c.frame, np.eye(3), atol=1e-9)
+            # z of the contact frame points from the wall toward the axis
+            f = paper.frame_at(pr.s)
+            radial = c.position - f.position
+            radial -= (radial @ f.tangent) * f.tangent
+            assert c.frame[:, 2] @ radial / np.linalg.norm(radial) < -0.99
+
+
+def test_efforts_report_torques_and_spring_forces(paper):
+    with SimWorld(ROBOT, paper, 0.0) as w:
+        w.step([0.1, 0.2, 0.3], substeps=2)
+        assert w.step_count == 2 and w.time == pytest.approx(2 / 240)
+        js = w.joint_state()
+        assert js.effort[:3] == pytest.approx([0.1, 0.2, 0.3])
+        i = w.joint_names.index("module_a_slide")
+        assert js.effort[i] > ROBOT.module.spring.pretension
+
+
+@pytest.mark.parametrize("bad", [[1.0, 2.0], [math.nan, 0.0, 0.0], [0.0, math.inf, 0.0]])
+def test_bad_torques_are_refused(paper, bad):
+    with SimWorld(ROBOT, paper, 0.0) as w, pytest.raises(ValueError):
+        w.step(bad)
+
+
+def test_pipe_mesh_and_low_friction_patch_bodies():
+    net = network("paper_low_friction")
+    with SimWorld(ROBOT, net, 0.0, WorldSettings()) as w:
+        v, t = w.pipe_mesh()
+        assert v.shape[1] == 3 and t.shape[1] == 3 and t.max() < len(v)
+        assert len(w._pipe_ids) == 2
+
+
+def test_a_robot_that_does_not_fit_is_refused():
+    narrow = network()
+    narrow.inner_radius = 0.12
+    with pytest.raises(ValueError, match="does not fit"):
+        SimWorld(ROBOT, narrow, 0.0)
