@@ -86,7 +86,7 @@ def main() -> None:
     if args.replier:
         replier(args.steps, args.torque)
         return
-    env = dict(os.environ, ROS_DOMAIN_ID=str(90 + os.getpid() % 10), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=os.pathsep.join([str(REPO / "src" / "mpc3_sim"), os.environ.get("PYTHONPATH", "")]))
     sim = subprocess.Popen([sys.executable, "-m", "mpc3_sim.sim_node", "--ros-args", "-p",
                             f"network_config:={args.network}", "-p", f"control_rate_hz:={args.control_rate}"],

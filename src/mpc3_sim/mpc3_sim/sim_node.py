@@ -18,6 +18,7 @@ import numpy as np
 import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -111,7 +112,7 @@ class SimNode(Node):
 
         self._make_interfaces(robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.executor_ = SingleThreadedExecutor(context=self.context)
+        self.executor_ = _make_executor(self.context)
         self.executor_.add_node(self)
         self.get_logger().info(
             f"{self.params.mode} mode, physics {self.params.physics_rate_hz:g} Hz, control "
@@ -133,20 +134,26 @@ class SimNode(Node):
         assert params is not None
         return params
 
+    def _publisher(self, msg_type, topic: str, qos: QoSProfile):
+        # Without the default QoS-event handlers: each adds a waitable that every spin_once walks in Python
+        # (about a third of the loop's cost with 14 publishers). The torque subscription keeps its handlers.
+        return self.create_publisher(msg_type, topic, qos,
+                                     event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+
     def _make_interfaces(self, robot) -> None:
-        self.pub_clock = self.create_publisher(sm.Clock, "/clock", STREAM_QOS)
-        self.pub_joints = self.create_publisher(sm.JointState, "/joint_states", STREAM_QOS)
-        self.pub_odom = self.create_publisher(sm.Odometry, "/odom", STREAM_QOS)
-        self.pub_wrench = [self.create_publisher(sm.WrenchStamped, f"/mpc3/{n}/contact", STREAM_QOS)
+        self.pub_clock = self._publisher(sm.Clock, "/clock", STREAM_QOS)
+        self.pub_joints = self._publisher(sm.JointState, "/joint_states", STREAM_QOS)
+        self.pub_odom = self._publisher(sm.Odometry, "/odom", STREAM_QOS)
+        self.pub_wrench = [self._publisher(sm.WrenchStamped, f"/mpc3/{n}/contact", STREAM_QOS)
                            for n in TRACK_NAMES]
-        self.pub_twist = [self.create_publisher(sm.TwistStamped, f"/mpc3/{n}/contact_velocity", STREAM_QOS)
+        self.pub_twist = [self._publisher(sm.TwistStamped, f"/mpc3/{n}/contact_velocity", STREAM_QOS)
                           for n in TRACK_NAMES]
-        self.pub_progress = self.create_publisher(sm.Float64MultiArray, "/mpc3/progress", STREAM_QOS)
-        self.pub_finished = self.create_publisher(Bool, "/mpc3/finished", LATCHED_QOS)
-        self.pub_description = self.create_publisher(String, "/robot_description", LATCHED_QOS)
-        self.pub_pipe = self.create_publisher(MarkerArray, "/mpc3/pipe_markers", LATCHED_QOS)
-        self.pub_robot_markers = self.create_publisher(MarkerArray, "/mpc3/robot_markers", STREAM_QOS)
-        self.pub_diag = self.create_publisher(sm.DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.pub_progress = self._publisher(sm.Float64MultiArray, "/mpc3/progress", STREAM_QOS)
+        self.pub_finished = self._publisher(Bool, "/mpc3/finished", LATCHED_QOS)
+        self.pub_description = self._publisher(String, "/robot_description", LATCHED_QOS)
+        self.pub_pipe = self._publisher(MarkerArray, "/mpc3/pipe_markers", LATCHED_QOS)
+        self.pub_robot_markers = self._publisher(MarkerArray, "/mpc3/robot_markers", STREAM_QOS)
+        self.pub_diag = self._publisher(sm.DiagnosticArray, "/diagnostics", STREAM_QOS)
         self.sub_torque = self.create_subscription(sm.JointState, "/mpc3/track_torque_command",
                                                    self._on_torque, STREAM_QOS)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -452,3 +459,11 @@ def main(args: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def _make_executor(context):
+    import os
+    if os.environ.get("MPC3_EVENTS_EXECUTOR") == "1":
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)

@@ -1,0 +1,353 @@
+"""The sweep: every drivetrain at every orientation on the paper network (and the low-friction one), then
+docs/results.md generated from the bags.
+
+    ros2 run mpc3_monitor sweep [--drivetrains ood3,rigid,mrinspect,predefined] [--orientations 0,30,60]
+                                [--jobs 2] [--runs-dir runs/sweep-<date>] [--out docs] [--quick]
+
+Each run is the installed `scenario` executable in a subprocess with its own ROS_DOMAIN_ID (domain base + run
+index) and localhost discovery, so parallel runs never see each other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from .results_report import LOW_FRICTION_FAMILY, PAPER_FAMILY, ReportRun, RunFacts, SweepFacts
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+DRIVETRAINS = ("ood3", "rigid", "mrinspect", "predefined")
+ORIENTATIONS_DEG = (0.0, 30.0, 60.0)
+LOW_FRICTION_SCENARIO = "low_friction_mu0"
+DOMAIN_BASE = 40
+MAX_DOMAIN_ID = 101  # the largest ROS_DOMAIN_ID whose DDS ports are valid on Linux
+QUICK_SIM_TIME = 6.0  # s, --quick
+
+
+@dataclass(frozen=True)
+class Job:
+    index: int
+    name: str  # unique: the bag's directory name
+    family: str
+    scenario: str  # scenario name (config/scenarios/<name>.yaml)
+    drivetrain: str
+    orientation_deg: float
+    orientation_override: bool  # pass --orientation-deg (no scenario file for this orientation)
+    domain_id: int
+    bag: Path
+    log: Path
+
+
+@dataclass(frozen=True)
+class JobOutcome:
+    job: Job
+    returncode: int
+    wall_time: float  # s
+    error: str  # last error line of the log when returncode != 0
+
+    @property
+    def ok(self) -> bool:
+        return self.returncode == 0
+
+
+def _scenario_for(mu: float, scenario_dir: Path) -> tuple[str, bool]:
+    """The paper scenario of orientation mu (deg): its own file if there is one, else paper_mu0 overridden."""
+    name = f"paper_mu{mu:g}"
+    return (name, False) if (scenario_dir / f"{name}.yaml").is_file() else ("paper_mu0", True)
+
+
+def job_matrix(drivetrains: Sequence[str], orientations: Sequence[float], runs_dir: Path, scenario_dir: Path,
+               low_friction: bool = True, domain_base: int = DOMAIN_BASE) -> list[Job]:
+    """Paper network: every drivetrain at every orientation; then the low-friction scenario per drivetrain."""
+    specs: list[tuple[str, str, str, float, bool]] = []
+    for drivetrain in drivetrains:
+        for mu in orientations:
+            scenario, override = _scenario_for(mu, scenario_dir)
+            specs.append((f"paper_mu{mu:g}_{drivetrain}", PAPER_FAMILY, scenario, drivetrain, mu, override))
+    if low_friction:
+        for drivetrain in drivetrains:
+            specs.append((f"{LOW_FRICTION_SCENARIO}_{drivetrain}", LOW_FRICTION_FAMILY, LOW_FRICTION_SCENARIO,
+                          drivetrain, 0.0, False))
+    jobs = []
+    for i, (name, family, scenario, drivetrain, mu, override) in enumerate(specs):
+        jobs.append(Job(i, name, family, scenario, drivetrain, float(mu), override, domain_base + i,
+                        runs_dir / name, runs_dir / "logs" / f"{name}.log"))
+    return jobs
+
+
+def scenario_argv(executable: Path | str, job: Job, max_sim_time: float | None) -> list[str]:
+    argv = [str(executable), job.scenario, "--drivetrain", job.drivetrain, "--bag", str(job.bag),
+            "--no-analysis", "--quiet"]
+    if job.orientation_override:
+        argv += ["--orientation-deg", f"{job.orientation_deg:g}"]
+    if max_sim_time is not None:
+        argv += ["--max-sim-time", f"{max_sim_time:g}"]
+    return argv
+
+
+def job_env(base: Mapping[str, str], job: Job) -> dict[str, str]:
+    env = dict(base)
+    env["ROS_DOMAIN_ID"] = str(job.domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def last_error_line(log: Path) -> str:
+    """The runner's `error: ...` line of a log, else its last non-empty line."""
+    try:
+        lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
+    except OSError:
+        return "no log"
+    errors = [ln for ln in lines if ln.startswith("error:")]
+    return (errors[-1] if errors else lines[-1] if lines else "no output")[:300]
+
+
+def run_job(job: Job, argv: Sequence[str], env: Mapping[str, str], timeout: float | None = None) -> JobOutcome:
+    """One run as a subprocess; its stdout and stderr go to job.log. Never raises for a failing run."""
+    job.log.parent.mkdir(parents=True, exist_ok=True)
+    start = time.monotonic()
+    with job.log.open("wb") as log:
+        log.write(("$ " + shlex.join(argv) + f"\n# ROS_DOMAIN_ID={env.get('ROS_DOMAIN_ID')}\n").encode())
+        log.flush()
+        try:
+            proc = subprocess.run(list(argv), env=dict(env), stdout=log, stderr=subprocess.STDOUT,
+                                  stdin=subprocess.DEVNULL, timeout=timeout, check=False)
+            code = proc.returncode
+        except subprocess.TimeoutExpired:
+            log.write(f"\nerror: the run took longer than {timeout} s and was killed\n".encode())
+            code = -9
+        except OSError as exc:
+            log.write(f"\nerror: cannot start {argv[0]}: {exc}\n".encode())
+            code = 127
+    wall = time.monotonic() - start
+    return JobOutcome(job, code, wall, "" if code == 0 else f"exit code {code}: {last_error_line(job.log)}")
+
+
+def run_jobs(jobs: Sequence[Job], make_argv: Callable[[Job], list[str]], base_env: Mapping[str, str],
+             parallel: int, progress: bool = True, timeout: float | None = None) -> list[JobOutcome]:
+    """Run the jobs `parallel` at a time with a progress bar; outcomes in job order."""
+    from tqdm import tqdm
+
+    outcomes: dict[int, JobOutcome] = {}
+    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool, \
+            tqdm(total=len(jobs), unit="run", desc="sweep", disable=not progress, file=sys.stderr) as bar:
+        futures = {pool.submit(run_job, job, make_argv(job), job_env(base_env, job), timeout): job for job in jobs}
+        for future in as_completed(futures):
+            outcome = future.result()
+            outcomes[outcome.job.index] = outcome
+            bar.set_postfix_str(f"{outcome.job.name} {'ok' if outcome.ok else 'FAILED'}", refresh=False)
+            bar.update(1)
+            if not outcome.ok:
+                tqdm.write(f"sweep: {outcome.job.name} failed ({outcome.error}); log: {outcome.job.log}",
+                           file=sys.stderr)
+    return [outcomes[job.index] for job in jobs]
+
+
+def _is_bag(path: Path) -> bool:
+    return path.is_dir() and (path / "metadata.yaml").is_file()
+
+
+def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures: bool,
+                     design_orientation: Callable[[Job], float | None] = lambda job: None) -> list[ReportRun]:
+    """Analyse every bag that exists (a failed run's bag too: a stalled robot is a result), one at a time so
+    that one bad bag does not lose the others."""
+    from .analysis import AnalysisError, AnalysisOptions, analyze_bags
+
+    runs = []
+    for outcome in outcomes:
+        job = outcome.job
+        facts = RunFacts(name=job.name, family=job.family, scenario=job.scenario, drivetrain=job.drivetrain,
+                         orientation_deg=job.orientation_deg, bag=job.bag, ok=outcome.ok,
+                         wall_time=outcome.wall_time, log=job.log, error=outcome.error,
+                         design_orientation_deg=design_orientation(job))
+        run = ReportRun(facts)
+        if _is_bag(job.bag):
+            try:
+                report = analyze_bags([job.bag], analysis_dir / job.name, AnalysisOptions(figures=figures))
+                run.result = report.bags[0]
+            except AnalysisError as exc:
+                run.analysis_error = str(exc).splitlines()[0]
+        else:
+            run.analysis_error = "no bag"
+        runs.append(run)
+    return runs
+
+
+def write_comparison(runs: Sequence[ReportRun], analysis_dir: Path, figures: bool) -> list[Path]:
+    """The analysis package's comparison (CSV, Markdown, figures) of all analysed runs."""
+    from .analysis import compare
+    from .analysis import figures as figs
+
+    results = [r.result for r in runs if r.result is not None]
+    if len(results) < 2:
+        return []
+    out = analysis_dir / "comparison"
+    files = compare.write_comparison(results, out)
+    if figures:
+        files += figs.comparison_figures(results, compare.comparison_rows(results), out)
+    return files
+
+
+def git_revision(repo: Path) -> str:
+    def git(*args: str) -> str:
+        return subprocess.run(["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=20,
+                              check=True).stdout.strip()
+    try:
+        rev = git("rev-parse", "--short=12", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+    except (OSError, subprocess.SubprocessError):
+        return "unknown (not a git checkout)"
+    return rev + (" with uncommitted changes" if dirty else "")
+
+
+def machine_description() -> str:
+    import psutil
+
+    mem = psutil.virtual_memory().total / 2**30
+    cpu = platform.processor() or platform.machine()
+    return (f"{platform.node()}: {os.cpu_count()} CPU cores ({cpu}), {mem:.1f} GiB RAM, "
+            f"{platform.system()} {platform.release()}, Python {platform.python_version()}")
+
+
+def _list(text: str, allowed: Sequence[str] | None = None) -> list[str]:
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise argparse.ArgumentTypeError("empty list")
+    if allowed is not None:
+        bad = [x for x in items if x not in allowed]
+        if bad:
+            raise argparse.ArgumentTypeError(f"unknown {', '.join(bad)} (choose from {', '.join(allowed)})")
+    if len(set(items)) != len(items):
+        raise argparse.ArgumentTypeError(f"repeated entries in {text!r}")
+    return items
+
+
+def _drivetrains(text: str) -> list[str]:
+    return _list(text, DRIVETRAINS)
+
+
+def _orientations(text: str) -> list[float]:
+    try:
+        values = [float(x) for x in _list(text)]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a list of numbers: {text!r}") from None
+    bad = [v for v in values if not 0.0 <= v < 360.0]
+    if bad:
+        raise argparse.ArgumentTypeError(f"orientations must be in [0, 360) deg, got {bad}")
+    return values
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not 0.0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
+    p.add_argument("--drivetrains", type=_drivetrains, default=list(DRIVETRAINS),
+                   help=f"comma-separated (default: {','.join(DRIVETRAINS)})")
+    p.add_argument("--orientations", type=_orientations, default=list(ORIENTATIONS_DEG),
+                   help="comma-separated orientations mu in deg (default: 0,30,60)")
+    p.add_argument("--no-low-friction", dest="low_friction", action="store_false",
+                   help=f"leave out the {LOW_FRICTION_SCENARIO} scenario")
+    p.add_argument("--jobs", type=_positive_int, default=2, help="runs at once (default 2)")
+    p.add_argument("--runs-dir", type=Path, help="where bags and logs go (default runs/sweep-<date>)")
+    p.add_argument("--out", type=Path, default=Path("docs"), help="where results.md and figures/ go (default docs)")
+    p.add_argument("--max-sim-time", type=_positive_float, help="sim-time limit of every run (s)")
+    p.add_argument("--quick", action="store_true",
+                   help=f"short runs for tests: --max-sim-time {QUICK_SIM_TIME:g} unless given")
+    p.add_argument("--domain-base", type=int, default=DOMAIN_BASE, help="ROS_DOMAIN_ID of run 0 (default 40)")
+    p.add_argument("--run-timeout", type=_positive_float, help="kill a run after this many wall seconds")
+    p.add_argument("--no-figures", dest="figures", action="store_false", help="no PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    return p
+
+
+def design_orientation_of(job: Job) -> float | None:
+    """The predefined drivetrain's design orientation, as the scenario file sets it (deg)."""
+    if job.drivetrain != "predefined":
+        return None
+    from mpc3_sim.config import ConfigError, config_dir
+    from mpc3_sim.config.scenario import load_scenario
+
+    try:
+        return load_scenario(config_dir() / "scenarios" / f"{job.scenario}.yaml").design_orientation_deg
+    except ConfigError:
+        return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    args = build_parser().parse_args(argv)
+    from mpc3_sim.config import config_dir
+
+    from .results_report import write_results
+    from .ros2run import ExecutableNotFoundError, find_executable
+
+    max_sim_time = args.max_sim_time if args.max_sim_time is not None else (QUICK_SIM_TIME if args.quick else None)
+    runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
+                      args.low_friction, args.domain_base)
+    last_domain = jobs[-1].domain_id
+    if args.domain_base < 0 or last_domain > MAX_DOMAIN_ID:
+        print(f"sweep: error: --domain-base: {len(jobs)} runs need ROS_DOMAIN_ID {args.domain_base}.."
+              f"{last_domain}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
+        return EXIT_USAGE
+    existing = [j.bag for j in jobs if j.bag.exists()]
+    if existing:
+        print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        executable = find_executable("mpc3_monitor", "scenario")
+    except ExecutableNotFoundError as exc:
+        print(f"sweep: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    date = dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    print(f"sweep: {len(jobs)} runs, {args.jobs} at a time; bags and logs in {runs_dir}", file=sys.stderr)
+    outcomes = run_jobs(jobs, lambda job: scenario_argv(executable, job, max_sim_time), os.environ, args.jobs,
+                        progress=not args.quiet, timeout=args.run_timeout)
+    analysis_dir = runs_dir / "analysis"
+    runs = analyse_outcomes(outcomes, analysis_dir, args.figures, design_orientation_of)
+    write_comparison(runs, analysis_dir, args.figures)
+    facts = SweepFacts(command=shlex.join(["sweep", *argv]), revision=git_revision(Path.cwd()), date=date,
+                       machine=machine_description(), runs_dir=str(runs_dir), max_sim_time=max_sim_time)
+    written = write_results(runs, facts, args.out, figures=args.figures)
+    failed = [r for r in runs if not r.facts.ok or r.result is None]
+    for r in failed:
+        why = r.facts.error if not r.facts.ok else f"analysis: {r.analysis_error}"
+        print(f"sweep: {r.facts.name}: {why}; log: {r.facts.log}", file=sys.stderr)
+    print(f"sweep: {len(runs) - len(failed)} of {len(runs)} runs ok; wrote {written.markdown}")
+    return EXIT_FAILED if failed else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,235 @@
+"""docs/results.md generation (mpc3_monitor.results_report) from synthetic bags (tests/bagfactory.py)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import bagfactory as bf
+import numpy as np
+import pytest
+from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
+from mpc3_sim.config import config_dir, load_network
+from mpc3_sim.geometry import PipeNetwork
+
+from mpc3_monitor import paper_reference as paper
+from mpc3_monitor import results_report as rr
+
+V = 0.05024  # m/s
+RATE = 10.0  # Hz
+KIM = {0.0: (33.69, 58.51, 58.51), 30.0: (35.91, 64.57, 50.24), 60.0: (41.96, 66.78, 41.96)}  # mm/s
+BEND_FACTOR_A = 1.06  # the mu = 30 3-OOD run: track A turns 6% too fast in the bends -> APE 2% (mean) -> FAIL
+SLIP_FACTOR_A = 1.10  # the rigid run: track A spins 10% faster than it moves everywhere -> slip 0.1/1.1
+FRICTION = (5.0, 0.0)  # N, rigid run
+SLIDING = (0.01, 0.0)  # m/s, rigid run
+FACTS = rr.SweepFacts(command="sweep --quick", revision="abc123", date="2025-01-01T00:00:00+00:00",
+                      machine="testbox: 2 CPU cores", runs_dir="runs/sweep-test")
+
+
+@pytest.fixture(scope="module")
+def network_path() -> Path:
+    return config_dir() / "networks" / "paper.yaml"
+
+
+@pytest.fixture(scope="module")
+def network(network_path) -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(network_path))
+
+
+def _in_bend(network, s: np.ndarray) -> np.ndarray:
+    return np.array([network.sections[network.section_index(float(x))].kind == "bend" for x in s])
+
+
+def _run(tmp: Path, network, network_path, name: str, mu: float, drivetrain: str, figures: bool = False,
+         family: str = rr.PAPER_FAMILY, **kwargs) -> rr.ReportRun:
+    run = bf.constant_speed_run(network, math.radians(mu), V, rate_hz=RATE, **kwargs)
+    custom = bf.run_custom_data(network_path, mu, drivetrain=drivetrain, scenario=name)
+    custom["mpc3.nominal_speed"] = repr(V)  # theory at V exactly, so a track factor shows as APE
+    bag = bf.write_bag(tmp / name, run, custom)
+    report = analyze_bags([bag], tmp / "analysis" / name, AnalysisOptions(figures=figures))
+    facts = rr.RunFacts(name=name, family=family, scenario=name, drivetrain=drivetrain, orientation_deg=mu,
+                        bag=bag, ok=True, wall_time=12.0)
+    return rr.ReportRun(facts, report.bags[0])
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, network, network_path) -> list[rr.ReportRun]:
+    tmp = tmp_path_factory.mktemp("results")
+
+    def bend_a(t, s):
+        f = np.ones((t.size, 3))
+        f[_in_bend(network, s), 0] = BEND_FACTOR_A
+        return f
+
+    def slip_a(t, s):
+        f = np.ones((t.size, 3))
+        f[:, 0] = SLIP_FACTOR_A
+        return f
+
+    out = [_run(tmp, network, network_path, "paper_mu0_ood3", 0.0, "ood3", figures=True),
+           _run(tmp, network, network_path, "paper_mu30_ood3", 30.0, "ood3", track_factor=bend_a),
+           _run(tmp, network, network_path, "paper_mu60_ood3", 60.0, "ood3"),
+           _run(tmp, network, network_path, "paper_mu0_rigid", 0.0, "rigid", track_factor=slip_a,
+                friction_force=FRICTION, sliding=SLIDING)]
+    failed = rr.RunFacts(name="paper_mu30_rigid", family=rr.PAPER_FAMILY, scenario="paper_mu30", drivetrain="rigid",
+                         orientation_deg=30.0, bag=tmp / "paper_mu30_rigid", ok=False, wall_time=3.0,
+                         log=tmp / "logs" / "paper_mu30_rigid.log", error="exit code 1: error: robot stalled")
+    out.append(rr.ReportRun(failed, None, "no bag"))
+    return out
+
+
+def _table_after(md: str, heading: str) -> list[list[str]]:
+    """The cells of the first Markdown table after `heading` (header and separator left out)."""
+    lines = md.splitlines()
+    i = lines.index(heading)
+    while not lines[i].startswith("|"):
+        i += 1
+    rows = []
+    while i < len(lines) and lines[i].startswith("|"):
+        rows.append([c.strip() for c in lines[i].strip("|").split(" | ")])
+        i += 1
+    return rows[2:]
+
+
+def _mm(x: float) -> str:
+    return f"{x * 1000:.2f}"
+
+
+@pytest.mark.parametrize("mu", [0.0, 30.0, 60.0])
+def test_reproduction_table_holds_our_numbers_and_the_papers(runs, mu):
+    md = rr.render_results(runs, FACTS)
+    rows = _table_after(md, f"### mu = {mu:g} deg")
+    assert [(r[0], r[1]) for r in rows] == [(g, t) for g in ("straights", "bends") for t in "ABC"]
+    for r in rows:
+        group, i = r[0], "ABC".index(r[1])
+        ref = paper.paper_row(mu, group)
+        assert r[4] == _mm(ref.theory[i]) and r[5] == _mm(ref.simulated[i])
+        factor = BEND_FACTOR_A if (mu == 30.0 and group == "bends" and i == 0) else 1.0
+        expected = (KIM[mu][i] if group == "bends" else V * 1000) * factor
+        assert float(r[2]) == pytest.approx(expected, abs=0.02)  # ours: the synthetic track speed
+        assert float(r[3]) == pytest.approx(KIM[mu][i] if group == "bends" else V * 1000, abs=0.02)
+        assert float(r[6]) == pytest.approx((factor - 1.0) * 100.0, abs=0.05)
+        if group == "bends":
+            assert r[7] == f"{ref.ape:.1f}"
+            lo, hi = ref.ranges[i]
+            assert r[9] == f"{lo * 1000:.2f} - {hi * 1000:.2f}"
+            window = rr.group_stats(runs[[0.0, 30.0, 60.0].index(mu)].result, "bends").whole
+            assert r[8] == f"{window.minimum[i] * 1000:.2f} - {window.maximum[i] * 1000:.2f}"
+        else:
+            assert r[7] == f"< {paper.STRAIGHT_APE_BOUND:.1f}" and r[9] == "-"
+
+
+def test_paper_reference_matches_the_paper():
+    # the derived theory at 30 and 60 deg follows from Kim's law with the paper's r / R and v
+    from mpc3_sim.kinematics import kim_track_speeds
+
+    for mu in (0.0, 30.0, 60.0):
+        kim = kim_track_speeds(paper.MEAN_SPEED, 0.4188, 0.1379, math.radians(mu))
+        assert np.allclose(kim, paper.paper_row(mu, "bends").theory, atol=0.02e-3)
+        assert paper.paper_row(mu, "straights").theory == pytest.approx((paper.MEAN_SPEED,) * 3)
+    assert paper.ROBOT_PATH == pytest.approx(paper.PIPE_LENGTH - paper.ROBOT_LENGTH)
+    assert paper.expected_traversal_time() == pytest.approx(56.17, abs=0.01)
+    assert paper.paper_row(45.0, "bends") is None
+
+
+def test_target_pass_fail(runs):
+    rows = {(r["mu_deg"], r["group"]): r for r in rr.target_rows(runs)}
+    assert set(rows) == {(mu, g) for mu in (0.0, 30.0, 60.0) for g in ("straights", "bends")}
+    bad = rows[(30.0, "bends")]
+    assert bad["ape_pct"] == pytest.approx((BEND_FACTOR_A - 1.0) * 100.0 / 3.0, abs=0.02)
+    assert bad["ape_max_pct"] == pytest.approx((BEND_FACTOR_A - 1.0) * 100.0, abs=0.05)
+    assert bad["passed"] is False
+    assert all(r["passed"] is True for k, r in rows.items() if k != (30.0, "bends"))
+    table = _table_after(rr.render_results(runs, FACTS), "### Target")
+    verdicts = {(r[0], r[1]): r[6] for r in table}
+    assert verdicts[("mu = 30 deg", "bends")] == "**FAIL**"
+    assert verdicts[("mu = 0 deg", "straights")] == "**pass**"
+    assert [r[5] for r in table if r[1] == "bends"] == ["<= 1.5"] * 3
+
+
+def test_target_with_nan_ape_is_not_judged(runs):
+    # a group without steady samples has no APE: neither pass nor fail
+    run = runs[0]
+    bends = rr.group_stats(run.result, "bends")
+    nan3 = np.full(3, np.nan)
+    nans = {k: nan3 for k in bends.steady.extras}
+    empty = type(bends.steady)(0, 0.0, nan3, nan3, nan3, nan3, nan3, nans, dict(nans))
+    stats = [type(bends)(st.label, st.kind, st.indices, empty, st.whole) if st.label == "bends" else st
+             for st in run.result.stats]
+    result = type(run.result)(**{**run.result.__dict__, "stats": stats})
+    rows = rr.target_rows([rr.ReportRun(run.facts, result)])
+    assert next(r for r in rows if r["group"] == "bends")["passed"] is None
+    assert "| n/a |" in rr.render_results([rr.ReportRun(run.facts, result)], FACTS)
+
+
+def test_traversal_and_compression(runs, network):
+    trav = rr.traversal_rows(runs)
+    assert [r["mu_deg"] for r in trav] == [0.0, 30.0, 60.0]
+    for r in trav:
+        assert r["expected_time_s"] == pytest.approx((network.length - 0.2) / V, rel=1e-6)
+        assert r["measured_time_s"] == pytest.approx(r["expected_time_s"], abs=2.0 / RATE)
+        assert r["paper_expected_time_s"] == pytest.approx(2823.49 / 50.27)
+    comp = rr.compression_rows(runs)
+    assert len(comp) == 9
+    for r in comp:
+        assert r["straights_m"] == pytest.approx(bf.PRELOAD)
+        assert r["bend_increase_m"] == pytest.approx(bf.BEND_EXTRA)
+    md = rr.render_results(runs, FACTS)
+    rows = _table_after(md, "### Spring compression")
+    assert rows[0] == ["mu = 0 deg", "A", "1.25", "1.25", "1.50", "+1.50"]
+
+
+def test_drivetrain_rows_and_findings(runs, network):
+    rows = {(r["run"], r["group"]): r for r in rr.drivetrain_rows(runs)}
+    rigid = rows[("paper_mu0_rigid", "bends")]
+    slip = (SLIP_FACTOR_A - 1.0) / SLIP_FACTOR_A
+    assert rigid["slip"] == pytest.approx((slip, 0.0, 0.0), abs=1e-6)
+    assert rigid["max_abs_slip"] == pytest.approx(slip, abs=1e-6) and rigid["max_abs_slip_track"] == "track_a"
+    bend_time = sum(sec.length for sec in network.sections if sec.kind == "bend") / V
+    power = 3 * abs(FRICTION[0] * SLIDING[0])  # W, three tracks
+    assert rigid["friction_work_j"] == pytest.approx(power * bend_time, rel=0.01)
+    assert rigid["slip_distance_m"] == pytest.approx(3 * SLIDING[0] * bend_time, rel=0.01)
+    assert rows[("paper_mu0_ood3", "bends")]["friction_work_j"] == pytest.approx(0.0, abs=1e-12)
+    assert rigid["normal_force_mean_n"] == pytest.approx(40.0)
+    md = rr.render_results(runs, FACTS)
+    table = _table_after(md, "## Drivetrain comparison")
+    line = next(r for r in table if r[1] == "rigid" and r[3] == "bends")
+    assert line[4] == f"{slip:.3f} / 0.000 / 0.000"
+    assert line[7] == f"{rigid['friction_work_j']:.3f}" and line[6] == f"{rigid['slip_distance_m'] * 1000:.1f}"
+    found = rr.findings(rr.target_rows(runs), rr.drivetrain_rows(runs), runs)
+    assert f"Largest |slip ratio| in the bends: {slip:.3f} (track A) with `rigid` at mu = 0 deg." in found
+    assert any(s.startswith("Paper reproduction (3-OOD): 5 of 6 rows meet the target") and "mu = 30 deg bends"
+               in s for s in found)
+    ood3_slip = (BEND_FACTOR_A - 1.0) / BEND_FACTOR_A / 3.0  # only mu = 30 slips, track A in the bends
+    assert any(s.endswith(f"smallest first: `ood3` {ood3_slip:.3f}, `rigid` {slip:.3f}.") for s in found)
+    work = next(s for s in found if s.startswith("Friction work in the bends"))
+    assert work.endswith(f"`ood3` 0.000 J, `rigid` {rigid['friction_work_j']:.3f} J.")  # no ratio to zero work
+    assert any("`paper_mu30_rigid`" in s for s in found if s.startswith("Runs failed"))
+    for s in found:
+        assert f"- {s}" in md
+
+
+def test_failed_run_is_reported(runs):
+    md = rr.render_results(runs, FACTS)
+    row = next(r for r in _table_after(md, "## Runs") if r[0] == "paper_mu30_rigid")
+    assert row[4].startswith("FAILED: exit code 1: error: robot stalled")
+    assert "paper_mu30_rigid.log" in row[6]
+    assert "- runs: 4 of 5 ran and were analysed" in md
+    assert f"- command: `{FACTS.command}`" in md and "`abc123`" in md and FACTS.machine in md
+
+
+def test_write_results_copies_figures(runs, tmp_path):
+    written = rr.write_results(runs, FACTS, tmp_path / "docs")
+    md = written.markdown.read_text()
+    for kind in rr.RUN_FIGURES:
+        fig = tmp_path / "docs" / "figures" / f"paper_mu0_ood3_{kind}.png"
+        assert fig.is_file() and fig.stat().st_size > 1000
+        assert f"(figures/paper_mu0_ood3_{kind}.png)" in md
+    assert (tmp_path / "docs" / "figures" / "drivetrains.png").is_file()
+    assert "(figures/drivetrains.png)" in md
+    assert "paper_mu30_ood3_speeds" not in md  # that bag was analysed without figures
+
+
+def test_no_runs_renders_a_report_that_says_so():
+    md = rr.render_results([], FACTS)
+    assert "No analysed 3-OOD run of the paper network." in md and "No analysed run." in md
