@@ -6,7 +6,7 @@ velocities, /mpc3/progress, the torque reply: 10 messages a step) as fast as one
 monitor's recorder (its /diagnostics) has every message, and prints steps/s recorded, the ratio to the sim's
 240 Hz control rate (real time), and whether every message reached the bag.
 
-    python bench/bench_monitor_recording.py [--steps 3000] [--storage mcap|sqlite3]
+    python bench/bench_monitor_recording.py [--steps 3000] [--storage mcap|sqlite3] [--executor events|...]
 """
 
 from __future__ import annotations
@@ -28,9 +28,20 @@ CONTROL_RATE = 240.0
 
 
 def main() -> int:
+    mon: list[subprocess.Popen] = []
+    try:
+        return run(mon)
+    finally:
+        if mon and mon[0].poll() is None:
+            mon[0].kill()
+            mon[0].wait(10)
+
+
+def run(started: list[subprocess.Popen]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000)
     ap.add_argument("--storage", default="mcap", choices=("mcap", "sqlite3"))
+    ap.add_argument("--executor", default="events", choices=("events", "single_threaded"))
     args = ap.parse_args()
 
     import rclpy
@@ -50,9 +61,11 @@ def main() -> int:
     tmp = Path(tempfile.mkdtemp(prefix="bench_monitor_"))
     bag = tmp / "bag"
     mon = subprocess.Popen([sys.executable, "-m", "mpc3_monitor.monitor_node", "--ros-args", "-p",
-                            f"bag_path:={bag}", "-p", f"storage:={args.storage}", "-p", "diagnostics_period:=0.2",
+                            f"bag_path:={bag}", "-p", f"storage:={args.storage}", "-p", f"executor:={args.executor}",
+                            "-p", "diagnostics_period:=0.2",
                             "-p", "use_sim_time:=true"], env=env, stdout=subprocess.DEVNULL,
                            stderr=subprocess.DEVNULL, start_new_session=True)
+    started.append(mon)
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("bench_publisher", context=ctx)
@@ -92,7 +105,7 @@ def main() -> int:
         for t, p in pubs.items():
             p.publish(msgs[t])
     t_pub = time.perf_counter() - t0
-    deadline = time.monotonic() + 300
+    deadline = time.monotonic() + 120
     while not all(recorded.get(t, 0) >= args.steps for t in topics) and time.monotonic() < deadline:
         ex.spin_once(timeout_sec=0.02)
     t_all = time.perf_counter() - t0
@@ -102,7 +115,8 @@ def main() -> int:
         counts = {c.topic: c.msgcount for c in reader.connections}
     complete = all(counts.get(t) == args.steps for t in topics)
     steps_per_s = args.steps / t_all
-    print(f"storage {args.storage}: {args.steps} steps x {len(topics)} topics published in {t_pub:.2f} s, "
+    print(f"storage {args.storage}, executor {args.executor}: {args.steps} steps x {len(topics)} topics "
+          f"published in {t_pub:.2f} s, "
           f"all recorded after {t_all:.2f} s")
     print(f"recorded {steps_per_s:.0f} steps/s = {steps_per_s * len(topics):.0f} messages/s; "
           f"ratio to {CONTROL_RATE:g} Hz real time: {steps_per_s / CONTROL_RATE:.2f}")

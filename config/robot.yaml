@@ -1,6 +1,6 @@
 # The Modular Pipe Climber-III (Kumar et al.) as the PyBullet model builds it. SI units: m, kg, N, s.
 # Values the paper gives: L_R = 200 mm, sprocket diameter D_s = 80 mm, 3 rollers per track (its Adams model),
-# max module compression 16 mm, preload compression 1.25 mm in its pipe (inner radius 137.9 mm).
+# max module compression 16 mm. The paper's 1.25 mm preload compression is NOT kept: see the spring below.
 # Derived or chosen values say why. Total mass 1.6 + 3 x 0.2 = 2.2 kg.
 robot:
   name: mpc3
@@ -11,13 +11,15 @@ robot:
   module:
     carriage_mass: 0.02      # kg: sliding linkages between the springs and the tilt pivot
     frame_mass: 0.02         # kg: track side plates
-    # Track surface 139.15 mm from the axis when fully extended: 1.25 mm preload compression in the
-    # 137.9 mm pipe (paper).
-    extended_contact_radius: 0.13915
+    # Track surface 142.9 mm from the axis when fully extended: 5 mm preload travel in the 137.9 mm pipe.
+    # In horizontal pipe the 1.6 kg body sags until the spring-force difference carries it: 1.5 k d = W, about
+    # 4 mm at 2.8 N/mm. With the paper's 1.25 mm the upper module reached its extended stop, lost the wall
+    # (N = 0, measured at mu = 60) and spun free (+15 %); 12 N/mm springs with 1.25 mm wedged at the elbow entry.
+    extended_contact_radius: 0.1429
     spring:
       # Traction: 2.2 kg climbing a vertical pipe needs 3 mu N > m g, N > 8.0 N per track at mu = 0.9.
-      # Springs mounted with a pre-tension: N = F0 + k x = 16 + 2800 x 0.00125 = 19.5 N per track (2.4x margin);
-      # +4.2 N for the 1.5 mm extra compression the paper reports in the bends; 60.8 N at the 16 mm stop.
+      # Springs mounted with a pre-tension: N = F0 + k x = 16 + 2800 x 0.005 = 30 N per track (3.7x margin);
+      # the upper track keeps about 8 N in horizontal pipe; 60.8 N at the 16 mm stop.
       # k = 2.8 N/mm: a soft spring keeps contact-force error near 1% (pybullet-notes).
       stiffness: 2800.0
       pretension: 16.0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import signal
 from pathlib import Path
 
@@ -136,10 +137,9 @@ class FakePeers:
         """The monitor's recorder reports every message this test published, per topic."""
         return all(self.recorder_value(f"{key} {topic}") == str(n) for topic, n in self.published.items())
 
-    def flushed_all(self) -> bool:
+    def flushed_at_least(self, n: int) -> bool:
         flushed = self.recorder_value("flushed")
-        messages = self.recorder_value("messages")
-        return self.recorded_all() and flushed is not None and flushed == messages
+        return flushed is not None and int(flushed) >= n
 
     def close(self) -> None:
         self.executor.shutdown(timeout_sec=1.0)
@@ -159,6 +159,21 @@ def start_monitor(node_env, tmp_path, bag: Path, **extra) -> NodeProcess:
                   "discovery_period": 0.1, "stall_time": 0.5, "orientation_deg": 0.0, **extra}
     return NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS],
                        parameters=parameters)
+
+
+def set_parameters(peers: FakePeers, **values) -> list[bool]:
+    """Set the monitor's parameters one by one over its parameter services; whether each was accepted."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(peers.node, "mpc3_monitor")
+    wait_for(lambda: client.services_are_ready(), 20, peers.spin, "parameter services")
+    accepted = []
+    for name, value in values.items():
+        future = client.set_parameters([Parameter(name, value=value)])
+        wait_for(future.done, 20, peers.spin, f"set {name}")
+        accepted.append(future.result().results[0].successful)
+    return accepted
 
 
 def read_counts(bag: Path) -> tuple[dict[str, int], dict[str, str]]:
@@ -218,6 +233,10 @@ def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
     assert custom["mpc3.scenario"] == "dds_test" and custom["mpc3.drivetrain"] == "ood3"
     assert custom["mpc3.orientation_deg"] == "0" and custom["mpc3.network_config"] == "networks/paper.yaml"
     assert {"mpc3.git_revision", "mpc3.version", "mpc3.python_version", "mpc3.rosbags_version"} <= set(custom)
+    version = re.search(r"<version>(.+)</version>", (REPO / "src/mpc3_monitor/package.xml").read_text()).group(1)
+    assert custom["mpc3.version"] == version
+    if (REPO / ".git").exists():  # the node ran with the repo as cwd
+        assert re.fullmatch(r"[0-9a-f]{40}", custom["mpc3.git_revision"])
 
 
 def test_peer_errors_stall_and_sigterm(node_env, tmp_path, peers):
@@ -225,6 +244,9 @@ def test_peer_errors_stall_and_sigterm(node_env, tmp_path, peers):
     with start_monitor(node_env, tmp_path, bag, storage="sqlite3") as mon:
         wait_for(lambda: peers.matched() or mon.proc.poll() is not None, 30, peers.spin, "monitor subscriptions")
         assert mon.proc.poll() is None, mon.log()
+        assert set_parameters(peers, slip_warn_threshold=0.5) == [True]
+        results = set_parameters(peers, storage="mcap", slip_warn_threshold=5.0)  # read-only; out of range
+        assert results == [False, False]
         # the robot does not advance while the motor is commanded: after stall_time (0.5 s sim) ERROR
         for _ in range(150):
             peers.step(s=0.8)
@@ -259,7 +281,10 @@ def test_sigkill_then_repair_keeps_everything_up_to_the_last_flush(node_env, tmp
         assert mon.proc.poll() is None, mon.log()
         for _ in range(40):
             peers.step()
-        wait_for(peers.flushed_all, 20, peers.spin, "first batch recorded and flushed")
+        wait_for(peers.recorded_all, 20, peers.spin, "first batch recorded")
+        # messages are written in arrival order: once `flushed` reaches the total of that moment, ours are durable
+        total = int(peers.recorder_value("messages"))
+        wait_for(lambda: peers.flushed_at_least(total), 20, peers.spin, "first batch flushed")
         flushed = dict(peers.published)
         for _ in range(40):
             peers.step()

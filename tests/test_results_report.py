@@ -127,7 +127,7 @@ def test_paper_reference_matches_the_paper():
         kim = kim_track_speeds(paper.MEAN_SPEED, 0.4188, 0.1379, math.radians(mu))
         assert np.allclose(kim, paper.paper_row(mu, "bends").theory, atol=0.02e-3)
         assert paper.paper_row(mu, "straights").theory == pytest.approx((paper.MEAN_SPEED,) * 3)
-    assert paper.ROBOT_PATH == pytest.approx(paper.PIPE_LENGTH - paper.ROBOT_LENGTH)
+    assert math.isclose(paper.ROBOT_PATH, paper.PIPE_LENGTH - paper.ROBOT_LENGTH)
     assert paper.expected_traversal_time() == pytest.approx(56.17, abs=0.01)
     assert paper.paper_row(45.0, "bends") is None
 

@@ -21,7 +21,7 @@ def test_shipped_robot_has_the_papers_values():
     assert r.module.track.roller_radius == pytest.approx(0.040)
     assert r.module.track.roller_count == 3
     assert r.module.spring.max_compression == pytest.approx(0.016)
-    assert r.module.extended_contact_radius - PIPE_RADIUS == pytest.approx(0.00125)
+    assert r.module.extended_contact_radius - PIPE_RADIUS == pytest.approx(0.005)  # preload travel
     assert r.mass == pytest.approx(2.2)
 
 

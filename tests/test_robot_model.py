@@ -44,7 +44,7 @@ def test_modules_sit_120_degrees_apart_and_slide_toward_the_axis(urdf):
         j = joints[f"module_{x}_slide"]
         xyz = np.array([float(v) for v in j.find("origin").get("xyz").split()])
         assert math.atan2(xyz[2], xyz[1]) % (2 * math.pi) == pytest.approx(i * 2 * math.pi / 3, abs=1e-9)
-        assert np.hypot(xyz[1], xyz[2]) == pytest.approx(0.13915 - 0.04)
+        assert np.hypot(xyz[1], xyz[2]) == pytest.approx(0.1429 - 0.04)
         assert [float(v) for v in j.find("axis").get("xyz").split()] == [0.0, -1.0, 0.0]
 
 

@@ -54,7 +54,8 @@ def test_insertion_state(paper, mu_deg):
         js = w.joint_state()
         assert js.names == w.joint_names
         idx = [w.joint_names.index(f"module_{x}_slide") for x in "abc"]
-        assert js.position[idx] == pytest.approx([0.00125] * 3)
+        preload = ROBOT.module.extended_contact_radius - paper.inner_radius
+        assert js.position[idx] == pytest.approx([preload] * 3)
         assert np.all(js.velocity == 0.0)
         assert w.time == 0.0 and w.step_count == 0
         # module A's contact direction is at mu about t from n

@@ -14,7 +14,10 @@ mpc3_differential:
     motor_torque_limit: 0.25          # N m at the input shaft (2.5 N m at the tracks through k/j)
     max_speed: 20.0                   # rad/s, |setpoint| limit
     max_acceleration: 60.0            # rad/s^2: 0 -> 120 rpm in 0.21 s
-    servo_kp: 0.0072                  # N m s/rad
+    # kp halved from the motor's 0.0072 default: with 0.0072 (0.24 N m s/rad per track on the mean speed) the
+    # explicit torque loop oscillated at the step rate in the elbow at mu = 60 (550 mm/s step-to-step) and the
+    # robot wedged; 0.0036 is stable at 240 Hz with 1 or 2 physics substeps per control step.
+    servo_kp: 0.0036                  # N m s/rad
     servo_ki: 0.072                   # N m/rad
     acceleration_filter_time_constant: 0.01   # s
     rigid_stiffness: 10.0             # N m/rad, rigid drivetrain track-to-shaft coupling

@@ -19,7 +19,8 @@ mpc3_monitor:
     runs_dir: runs
     flush_interval: 1.0
     discovery_period: 0.5
-    history_depth: 1000
+    history_depth: 0           # KEEP_ALL
+    executor: events
     drain_timeout: 2.0
     scenario: manual
     robot_config: robot.yaml

@@ -35,6 +35,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
+from . import cdr_fields as cdr
 from . import metrics as m
 from .health import ERROR, OK, STALE, ContactLossWatch, PeerWatch, StallWatch, track_level
 from .monitor_params import SPECS, MonitorParams, check_value, descriptor, validate
@@ -65,14 +66,16 @@ def _stamp_s(stamp: TimeMsg) -> float:
 
 
 def git_revision() -> str:
-    """`git rev-parse HEAD` of the source tree this module lives in, or "unknown"."""
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).resolve().parent,
-                             capture_output=True, text=True, timeout=5)
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    rev = out.stdout.strip()
-    return rev if out.returncode == 0 and rev else "unknown"
+    """`git rev-parse HEAD` of the source tree: where this module lives (a build inside the repo) or the cwd."""
+    for where in (Path(__file__).resolve().parent, Path.cwd()):
+        try:
+            out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True, text=True, timeout=5)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        rev = out.stdout.strip()
+        if out.returncode == 0 and rev:
+            return rev
+    return "unknown"
 
 
 def load_theory_network(path: str) -> Any:
@@ -284,14 +287,21 @@ class MonitorNode(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_clock(self, data: bytes) -> None:
-        msg = deserialize_message(data, ClockMsg)
-        self.peers.on_clock(time.monotonic(), msg.clock.sec * 1_000_000_000 + msg.clock.nanosec)
+        try:
+            ns = cdr.clock_ns(data)
+        except ValueError:
+            c = deserialize_message(data, ClockMsg).clock
+            ns = c.sec * 1_000_000_000 + c.nanosec
+        self.peers.on_clock(time.monotonic(), ns)
 
     def _on_torque(self, data: bytes) -> None:
         self.peers.on_torque(time.monotonic())
 
     def _on_motor_command(self, data: bytes) -> None:
-        value = deserialize_message(data, Float64).data
+        try:
+            value = cdr.float64(data)
+        except ValueError:
+            value = deserialize_message(data, Float64).data
         if not math.isfinite(value):
             self.log.warn("motor", f"ignoring a non-finite motor command {value}")
             return
@@ -307,24 +317,34 @@ class MonitorNode(Node):
         self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
 
     def _on_contact(self, i: int, data: bytes) -> None:
-        msg = deserialize_message(data, WrenchStamped)
-        f = msg.wrench.force
-        self.inputs.fx[i], self.inputs.fy[i], self.inputs.fz[i] = f.x, f.y, f.z
-        self.contact[i].update(_stamp_s(msg.header.stamp), f.z)
+        try:
+            t, (fx, fy, fz) = cdr.wrench_stamped_force(data)
+        except ValueError:
+            msg = deserialize_message(data, WrenchStamped)
+            t, (fx, fy, fz) = _stamp_s(msg.header.stamp), (msg.wrench.force.x, msg.wrench.force.y,
+                                                          msg.wrench.force.z)
+        self.inputs.fx[i], self.inputs.fy[i], self.inputs.fz[i] = fx, fy, fz
+        self.contact[i].update(t, fz)
 
     def _on_contact_velocity(self, i: int, data: bytes) -> None:
-        msg = deserialize_message(data, TwistStamped)
-        t = msg.twist
-        self.inputs.slide_x[i], self.inputs.slide_y[i], self.inputs.ground[i] = t.linear.x, t.linear.y, t.angular.x
+        try:
+            _, linear, angular = cdr.twist_stamped(data)
+        except ValueError:
+            tw = deserialize_message(data, TwistStamped).twist
+            linear, angular = (tw.linear.x, tw.linear.y, tw.linear.z), (tw.angular.x, tw.angular.y, tw.angular.z)
+        self.inputs.slide_x[i], self.inputs.slide_y[i], self.inputs.ground[i] = linear[0], linear[1], angular[0]
 
     def _on_joint_states(self, data: bytes) -> None:
-        msg = deserialize_message(data, JointState)
-        for k, name in enumerate(msg.name):
-            if name in TRACKS and k < len(msg.velocity):
-                self.inputs.omega[TRACKS.index(name)] = msg.velocity[k]
-        t = _stamp_s(msg.header.stamp)
+        try:
+            t, names, velocity = cdr.joint_state_velocities(data)
+        except ValueError:
+            msg = deserialize_message(data, JointState)
+            t, names, velocity = _stamp_s(msg.header.stamp), list(msg.name), tuple(msg.velocity)
         last = self.last_metrics_t
         if last is None or t < last or t - last >= 1.0 / self.params.metrics_rate_hz - 1e-9:
+            for k, name in enumerate(names):
+                if name in TRACKS and k < len(velocity):
+                    self.inputs.omega[TRACKS.index(name)] = velocity[k]
             self.last_metrics_t = t
             self._publish_metrics()
 
@@ -404,7 +424,19 @@ def _text(value: object) -> str:
     return "" if value is None else str(value)
 
 
-def drain(node: MonitorNode, executor: SingleThreadedExecutor, timeout: float) -> None:
+def make_executor(node: MonitorNode) -> Any:
+    """rclpy's experimental C++ EventsExecutor (less overhead per message) or the SingleThreadedExecutor."""
+    if node.params.executor == "events":
+        from rclpy.experimental import EventsExecutor
+
+        executor = EventsExecutor(context=node.context)
+    else:
+        executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    return executor
+
+
+def drain(node: MonitorNode, executor: Any, timeout: float) -> None:
     """Record what is still queued: spin until two waits in a row bring nothing, at most `timeout` s."""
     deadline = time.monotonic() + timeout
     quiet, before = 0, node.messages_recorded
@@ -425,7 +457,7 @@ def main(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node: MonitorNode | None = None
-    executor: SingleThreadedExecutor | None = None
+    executor: Any = None
     try:
         from mpc3_sim.config import ConfigError
 
@@ -436,8 +468,7 @@ def main(args: list[str] | None = None) -> int:
             rclpy.logging.get_logger("mpc3_monitor").error(
                 lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
             return 2
-        executor = SingleThreadedExecutor(context=node.context)
-        executor.add_node(node)
+        executor = make_executor(node)
         while not stop["requested"] and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         if rclpy.ok():

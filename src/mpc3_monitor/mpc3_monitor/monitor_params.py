@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 STORAGES = ("mcap", "sqlite3")
+EXECUTORS = ("events", "single_threaded")
 
 
 @dataclass(frozen=True)
@@ -83,7 +84,11 @@ SPECS: tuple[ParamSpec, ...] = (
               unit="s"),
     ParamSpec("discovery_period", 0.5, "Wall seconds between two looks for new topics to record.", 0.05, 60.0,
               unit="s"),
-    ParamSpec("history_depth", 1000, "Subscription queue depth of each recorded topic (KEEP_LAST).", 1, 100000),
+    ParamSpec("history_depth", 0,
+              "Subscription queue of each recorded topic: 0 = KEEP_ALL (nothing dropped), else KEEP_LAST depth.",
+              0, 100000),
+    ParamSpec("executor", "events",
+              "rclpy executor: events (the C++ EventsExecutor, fast) or single_threaded.", choices=EXECUTORS),
     ParamSpec("drain_timeout", 2.0,
               "On SIGINT/SIGTERM: wall seconds at most to record what is still queued before closing the bag.",
               0.0, 60.0, unit="s"),
@@ -153,6 +158,7 @@ class MonitorParams:
     flush_interval: float
     discovery_period: float
     history_depth: int
+    executor: str
     drain_timeout: float
     scenario: str
     robot_config: str

@@ -443,7 +443,8 @@ def drivetrain_figure(rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
         work[key] = work.get(key, 0.0) + (r["friction_work_j"] if math.isfinite(r["friction_work_j"]) else 0.0)
     panels = (("max |slip ratio| in the bends", lambda k: bends[k]["max_abs_slip"] if k in bends else np.nan),
               ("friction work, whole run (J)", lambda k: work.get(k, np.nan)),
-              ("traversal time (s)", lambda k: bends[k]["traversal_time_s"] if k in bends else np.nan))
+              ("traversal time (s; no bar: did not reach the end)",
+               lambda k: bends[k]["traversal_time_s"] if k in bends else np.nan))
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4), layout="constrained")
     x = np.arange(len(conditions))
     width = 0.8 / max(len(drivetrains), 1)

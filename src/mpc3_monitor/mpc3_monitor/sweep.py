@@ -155,10 +155,6 @@ def run_jobs(jobs: Sequence[Job], make_argv: Callable[[Job], list[str]], base_en
     return [outcomes[job.index] for job in jobs]
 
 
-def _is_bag(path: Path) -> bool:
-    return path.is_dir() and (path / "metadata.yaml").is_file()
-
-
 def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures: bool,
                      design_orientation: Callable[[Job], float | None] = lambda job: None) -> list[ReportRun]:
     """Analyse every bag that exists (a failed run's bag too: a stalled robot is a result), one at a time so
@@ -173,7 +169,7 @@ def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures
                          wall_time=outcome.wall_time, log=job.log, error=outcome.error,
                          design_orientation_deg=design_orientation(job))
         run = ReportRun(facts)
-        if _is_bag(job.bag):
+        if job.bag.exists():
             try:
                 report = analyze_bags([job.bag], analysis_dir / job.name, AnalysisOptions(figures=figures))
                 run.result = report.bags[0]

@@ -2,7 +2,8 @@
 
 The subscription QoS follows rosbag2's rule: reliable only if every publisher offers reliable, transient local
 only if every publisher offers it (so latched messages published before the monitor started are received),
-and a deep KEEP_LAST queue so bursts are not dropped.
+and KEEP_ALL (depth 0) or a deep KEEP_LAST queue: with KEEP_ALL a reliable reader that falls behind makes the
+publisher resend instead of dropping samples from its own queue.
 """
 
 from __future__ import annotations
@@ -61,11 +62,11 @@ def to_rosbags_qos(profile: QoSProfile) -> Qos:
 
 
 def subscription_qos(offered: Sequence[QoSProfile], depth: int) -> QoSProfile:
-    """A subscription profile compatible with every offered publisher profile."""
+    """A subscription profile compatible with every offered publisher profile; depth 0 means KEEP_ALL."""
     reliable = bool(offered) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in offered)
     latched = bool(offered) and all(p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in offered)
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        history=HistoryPolicy.KEEP_ALL if depth == 0 else HistoryPolicy.KEEP_LAST, depth=max(depth, 1),
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
         liveliness=LivelinessPolicy.AUTOMATIC,

@@ -1,0 +1,172 @@
+"""The paper's run without ROS: mpc3_sim's SimWorld driven by mpc3_differential's 3-OOD, stepped like the nodes.
+
+One control step mirrors the lockstep of sim_node and differential_node: the sim's joint state (stamp t_n) goes
+to `Drivetrain.step(track velocities, motor command, t_n - t_{n-1})` (dt = 0 on the first step, as the node
+does), and the torques it returns are applied for the physics substeps of that control step. The drivetrain is
+built with `make_drivetrain` from the values of config/params/differential.yaml (the node's parameter names),
+the motor command is the paper's 120 rpm on the input shaft from t = 0.
+
+    from paper_run import paper_run
+    result = paper_run(30.0)                     # whole paper network, default WorldSettings, control = physics
+    result.rows[:, COL_S], result.track_speeds   # arc length (m), track surface speeds (m/s) per control step
+
+Importable from tests and other benchmarks (it puts src/mpc3_sim and src/mpc3_differential on sys.path when
+they are not installed).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+for _pkg in ("mpc3_sim", "mpc3_differential"):
+    _src = str(REPO / "src" / _pkg)
+    if _src not in sys.path:
+        sys.path.insert(0, _src)
+
+from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
+from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
+from mpc3_sim.config import load_network, load_robot  # noqa: E402
+from mpc3_sim.config.robot import RobotConfig  # noqa: E402
+from mpc3_sim.geometry import PipeNetwork  # noqa: E402
+from mpc3_sim.kinematics import theoretical_track_speeds  # noqa: E402
+from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
+
+PAPER_INPUT_SPEED = 4.0 * math.pi              # rad/s, 120 rpm on the input shaft
+V_MEAN = 12.0 * 2.0 * math.pi / 60.0 * 0.04    # m/s, 50.27 mm/s: 12 rpm on 40 mm sprockets
+DIFFERENTIAL_PARAMS = REPO / "config" / "params" / "differential.yaml"
+# columns of PaperRunResult.rows
+COL_T, COL_S, COL_OFFSET, COL_SECTION = 0, 1, 2, 3
+COL_SPEEDS = slice(4, 7)
+
+
+def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:
+    """The differential node's parameter values: its defaults, then the params file, then `overrides`."""
+    values: dict[str, Any] = {spec.name: spec.default for spec in SPECS}
+    doc = yaml.safe_load(Path(path).read_text(encoding="utf-8")) or {}
+    values.update(doc.get("mpc3_differential", {}).get("ros__parameters", {}))
+    values.update(overrides)
+    for name, value in values.items():
+        reason = check(name, value)
+        if reason:
+            raise ValueError(f"{path}: {name}: {reason}")
+    return values
+
+
+def make_paper_drivetrain(values: dict[str, Any] | None = None) -> Drivetrain:
+    """The drivetrain the node builds from `values` (default: config/params/differential.yaml)."""
+    v = differential_values() if values is None else values
+    return make_drivetrain(str(v["drivetrain"]), drivetrain_params(v))
+
+
+def paper_robot() -> RobotConfig:
+    return load_robot(REPO / "config" / "robot.yaml")
+
+
+def paper_network(name: str = "paper") -> PipeNetwork:
+    return PipeNetwork.from_config(load_network(REPO / "config" / "networks" / f"{name}.yaml"))
+
+
+@dataclass
+class PaperRunResult:
+    mu_deg: float
+    sim_time: float          # s of simulated time
+    wall_time: float         # s of wall-clock time for the stepping loop
+    physics_steps: int
+    control_steps: int
+    rows: np.ndarray         # (control steps, 7): t, s, offset, section, track speeds A/B/C (m/s) after the step
+    finished: bool           # the body left the far end of the network
+    stopped: bool            # reached stop_s
+
+    @property
+    def track_speeds(self) -> np.ndarray:
+        return self.rows[:, COL_SPEEDS]
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0.0 else math.inf
+
+
+def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeNetwork | None = None,
+              settings: WorldSettings | None = None, control_rate_hz: float | None = None,
+              drivetrain: Drivetrain | None = None, command: float = PAPER_INPUT_SPEED,
+              stop_s: float | None = None, max_time: float = 90.0,
+              each: Callable[[SimWorld, np.ndarray], None] | None = None) -> PaperRunResult:
+    """Run the robot at orientation `mu_deg` through `network` until it leaves it, passes `stop_s` (m of arc
+    length) or `max_time` (s of sim time). `control_rate_hz` (default: the physics rate) must divide the physics
+    rate. `each(world, torques)` is called after every control step (diagnostics)."""
+    robot = paper_robot() if robot is None else robot
+    network = paper_network() if network is None else network
+    settings = WorldSettings() if settings is None else settings
+    rate = settings.physics_rate_hz if control_rate_hz is None else float(control_rate_hz)
+    substeps = round(settings.physics_rate_hz / rate)
+    if substeps < 1 or abs(substeps * rate - settings.physics_rate_hz) > 1e-9 * settings.physics_rate_hz:
+        raise ValueError(f"control rate {rate} Hz must divide the physics rate {settings.physics_rate_hz} Hz")
+    dtrain = make_paper_drivetrain() if drivetrain is None else drivetrain
+    rows: list[tuple[float, ...]] = []
+    finished = stopped = False
+    last_stamp: float | None = None
+    with SimWorld(robot, network, mu_deg, settings) as world:
+        wall0 = time.perf_counter()
+        while world.time < max_time:
+            stamp = world.time
+            w = world.joint_state().velocity[:3]
+            torques = dtrain.step(w, command, 0.0 if last_stamp is None else stamp - last_stamp)
+            last_stamp = stamp
+            world.step(torques, substeps)
+            pr = world.progress()
+            v = world.track_speeds()
+            rows.append((world.time, pr.s, pr.offset, float(pr.section_index), v[0], v[1], v[2]))
+            if each is not None:
+                each(world, torques)
+            if pr.finished:
+                finished = True
+                break
+            if stop_s is not None and pr.s > stop_s:
+                stopped = True
+                break
+        wall = time.perf_counter() - wall0
+        return PaperRunResult(mu_deg, world.time, wall, world.step_count, len(rows), np.array(rows),
+                              finished, stopped)
+
+
+__all__ = ["COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings", "differential_values",
+           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run",
+           "steady_section_speeds", "theoretical_track_speeds"]
+
+
+def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float
+               ) -> list[tuple[int, str, np.ndarray, np.ndarray, np.ndarray]]:
+    """Per steady section: (index, kind, measured (3,), Kim et al. theory (3,) with v = 50.27 mm/s, error %)."""
+    mu = math.radians(result.mu_deg)
+    out = []
+    for idx, kind, meas, lo, hi in steady_section_speeds(result, network, half_length):
+        theo = theoretical_track_speeds(network, 0.5 * (lo + hi), mu, V_MEAN)
+        out.append((idx, kind, meas, theo, 100.0 * (meas - theo) / theo))
+    return out
+
+
+def steady_section_speeds(result: PaperRunResult, network: PipeNetwork, half_length: float,
+                          start_skip: float = 0.05) -> list[tuple[int, str, np.ndarray, float, float]]:
+    """Per section with at least 10 samples while the robot is fully inside it (body centre farther than
+    `half_length` from both ends; the first section also skips `start_skip` m of start-up):
+    (index, kind, mean track speeds (3,) in m/s, lo, hi) with lo..hi the arc-length window used."""
+    s = result.rows[:, COL_S]
+    out = []
+    for sec in network.sections:
+        lo = sec.s_start + half_length + (start_skip if sec.index == 0 else 0.0)
+        hi = sec.s_end - half_length
+        sel = (s > lo) & (s < hi)
+        if sel.sum() < 10:
+            continue
+        out.append((sec.index, sec.kind, result.track_speeds[sel].mean(axis=0), lo, hi))
+    return out
