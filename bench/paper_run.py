@@ -47,6 +47,7 @@ DIFFERENTIAL_PARAMS = REPO / "config" / "params" / "differential.yaml"
 # columns of PaperRunResult.rows
 COL_T, COL_S, COL_OFFSET, COL_SECTION = 0, 1, 2, 3
 COL_SPEEDS = slice(4, 7)
+COL_MU = 7                                     # rad, orientation measured from the body pose
 
 
 def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:
@@ -83,7 +84,7 @@ class PaperRunResult:
     wall_time: float         # s of wall-clock time for the stepping loop
     physics_steps: int
     control_steps: int
-    rows: np.ndarray         # (control steps, 7): t, s, offset, section, track speeds A/B/C (m/s) after the step
+    rows: np.ndarray         # (control steps, 8): t, s, offset, section, track speeds A/B/C (m/s), mu (rad)
     finished: bool           # the body left the far end of the network
     stopped: bool            # reached stop_s
 
@@ -125,7 +126,7 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
             world.step(torques, substeps)
             pr = world.progress()
             v = world.track_speeds()
-            rows.append((world.time, pr.s, pr.offset, float(pr.section_index), v[0], v[1], v[2]))
+            rows.append((world.time, pr.s, pr.offset, float(pr.section_index), v[0], v[1], v[2], pr.mu))
             if each is not None:
                 each(world, torques)
             if pr.finished:
@@ -139,20 +140,35 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
                               finished, stopped)
 
 
-__all__ = ["COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings", "differential_values",
-           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run",
+__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings", "differential_values",
+           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "section_mu",
            "steady_section_speeds", "theoretical_track_speeds"]
 
 
-def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float
+def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False
                ) -> list[tuple[int, str, np.ndarray, np.ndarray, np.ndarray]]:
-    """Per steady section: (index, kind, measured (3,), Kim et al. theory (3,) with v = 50.27 mm/s, error %)."""
-    mu = math.radians(result.mu_deg)
+    """Per steady section: (index, kind, measured (3,), Kim et al. theory (3,), error %). Theory with the
+    commanded mu and v = 50.27 mm/s, or (`measured`) sample by sample with the measured mu (the robot may roll)
+    and v = the mean of the three track speeds (the paper's own theory uses the robot's measured speed)."""
     out = []
+    s = result.rows[:, COL_S]
     for idx, kind, meas, lo, hi in steady_section_speeds(result, network, half_length):
-        theo = theoretical_track_speeds(network, 0.5 * (lo + hi), mu, V_MEAN)
+        if measured:
+            sel = (s > lo) & (s < hi)
+            rows = result.rows[sel]
+            theo = np.mean([theoretical_track_speeds(network, row[COL_S], row[COL_MU], row[COL_SPEEDS].mean())
+                            for row in rows], axis=0)
+        else:
+            theo = theoretical_track_speeds(network, 0.5 * (lo + hi), math.radians(result.mu_deg), V_MEAN)
         out.append((idx, kind, meas, theo, 100.0 * (meas - theo) / theo))
     return out
+
+
+def section_mu(result: PaperRunResult, lo: float, hi: float) -> float:
+    """deg, circular mean of the measured orientation while the body centre is in (lo, hi)."""
+    s = result.rows[:, COL_S]
+    sel = (s > lo) & (s < hi)
+    return math.degrees(float(np.angle(np.exp(1j * result.rows[sel, COL_MU]).mean()))) % 360.0
 
 
 def steady_section_speeds(result: PaperRunResult, network: PipeNetwork, half_length: float,

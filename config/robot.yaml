@@ -30,7 +30,7 @@ robot:
       roller_count: 3        # the paper's Adams simplification (10 contact regions reduced to 3)
       roller_radius: 0.040   # = D_s / 2, so roller surface speed = track speed
       roller_spacing: 0.080  # roller centres at -80 / 0 / +80 mm along the axis
-      roller_mass: 0.05
+      roller_mass: 0.04      # + 10 g caster fork = the 50 g per roller of the mass budget
       roller_inertia: 5.0e-4 # kg m^2: the track belt's inertia reflected to a roller (3e-5 misbehaves)
       sprocket_radius: 0.040 # D_s / 2 (paper)
       sprocket_mass: 0.01
@@ -38,5 +38,11 @@ robot:
       friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
       # A track is stiff along its length but its links slide across the sprocket teeth and guide rollers:
       # the sideways friction it can transmit is a fraction of the along-track one (see docs/sim_physics.md).
-      lateral_friction_ratio: 0.1
+      lateral_friction_ratio: 0.3
+      roller_yaw:
+        stiffness: 0.05      # N m/rad
+        damping: 0.005       # N m s/rad
+        limit_deg: 15.0
+        trail: 0.010         # m
+        fork_mass: 0.01      # kg
   wall_friction: 1.0         # steel pipe wall outside the network's friction patches

@@ -40,6 +40,7 @@ class RunResult:
     final_s: float
     logs: dict[str, Path] = field(default_factory=dict)
     peak_rss_mib: dict[str, float] = field(default_factory=dict)  # VmHWM of each node just before it was stopped
+    stepping_wall_time: float = float("nan")  # s of wall time from the first /clock tick to the stop condition
 
     @property
     def real_time_factor(self) -> float:
@@ -173,6 +174,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             procs[name] = start(commands[name], env, logs[name])
         last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
+        first_tick: float | None = None
         while True:
             now = time.monotonic()
             if now >= next_command:
@@ -185,6 +187,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                         f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n"
                         + _tail(logs[name]))
             t, s = watcher.sim_time, watcher.progress[0]
+            if first_tick is None and t > 0.0:
+                first_tick = time.monotonic()
             section = int(watcher.progress[1]) if len(watcher.progress) > 1 else 0
             bar.n = round(min(max(s, 0.0), network.length), 3)
             bar.set_postfix_str(f"t={t:6.2f} s section {section}", refresh=False)
@@ -206,6 +210,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         wall = time.monotonic() - wall_start
         final_t, final_s = watcher.sim_time, watcher.progress[0]
         peaks = {name: peak_rss_mib(proc.pid) for name, proc in procs.items()}
+        stepping = time.monotonic() - first_tick if first_tick is not None else float("nan")
     finally:
         bar.close()
         errors = []
@@ -221,7 +226,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         rclpy.shutdown(context=context)
     if errors:
         raise ScenarioFailedError("; ".join(errors))
-    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks)
+    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, stepping)
 
 
 def peak_rss_mib(pid: int) -> float:

@@ -152,22 +152,24 @@ class LatestTorques:
 class Decimator:
     """True on the control steps where sim time enters a new 1/rate tick; rate 0 never fires.
 
-    Counting in integer nanoseconds keeps the number of messages per sim second exact when the rate divides
-    the control rate. Time going backwards (a reset) restarts the count.
+    Ticks are counted from the physics step count in exact fractions (not from rounded stamps), so the number
+    of messages per sim second is exact when the rate divides the control rate. Time going backwards (a reset)
+    restarts the count.
     """
 
-    def __init__(self, rate_hz: float) -> None:
+    def __init__(self, rate_hz: float, physics_rate_hz: float) -> None:
+        self._physics = rate_fraction(physics_rate_hz)
         self._last_tick: int | None = None
         self.set_rate(rate_hz)
 
     def set_rate(self, rate_hz: float) -> None:
-        self._rate = rate_fraction(rate_hz) if rate_hz > 0.0 else None
+        self._ratio = rate_fraction(rate_hz) / self._physics if rate_hz > 0.0 else None
         self._last_tick = None
 
-    def due(self, stamp_ns: int) -> bool:
-        if self._rate is None:
+    def due(self, step_count: int) -> bool:
+        if self._ratio is None:
             return False
-        tick = (stamp_ns * self._rate.numerator) // (NS_PER_S * self._rate.denominator)
+        tick = (step_count * self._ratio.numerator) // self._ratio.denominator
         if tick == self._last_tick:
             return False
         self._last_tick = tick

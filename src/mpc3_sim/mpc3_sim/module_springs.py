@@ -21,6 +21,15 @@ def tilt_spring_torque(tilt: float, rate: float, module: ModuleConfig) -> float:
     return module.tilt_stiffness * tilt + module.spring.tilt_damping * rate
 
 
+def roller_yaw_torque(yaw: float, rate: float, module: ModuleConfig) -> float:
+    """N m, torque centring a caster roller (yaw psi): tau = k_yaw psi + c_yaw psi_dot (0 without casters).
+
+    The world couples the yaws of a track's rollers (psi_k proportional to the roller's offset x_k: the belt
+    bends sideways into an arc), so k_yaw is the belt's lateral bending stiffness seen at one roller."""
+    y = module.track.roller_yaw
+    return 0.0 if y is None else y.stiffness * yaw + y.damping * rate
+
+
 def preload_compression(module: ModuleConfig, contact_radius: float) -> float:
     """m, compression of a module whose track touches a wall `contact_radius` from the robot axis."""
     return module.extended_contact_radius - contact_radius

@@ -7,6 +7,9 @@ from y):
       --module_X_tilt (revolute about the track's cross axis)--> module_X_frame
         --track_X (drive joint, continuous)--> track_X_sprocket (geared to the rollers by the world)
         --track_X_roller_k (continuous)--> track_X_roller_k_link   (sphere collision, radius D_s/2)
+      or, with roller_yaw configured, for the rollers off the tilt pivot (caster rollers):
+        --track_X_roller_k_yaw (revolute about y, pivot `trail` ahead of the roller centre)--> track_X_roller_k_fork
+          --track_X_roller_k (continuous)--> track_X_roller_k_link
 
 Every module-local frame has x forward, y radially outward and z = x cross y, the roller axle (the track's cross
 direction); a positive roller or drive rotation about z drives the robot forward.
@@ -59,6 +62,12 @@ class ModuleNames:
     def roller_link(self, k: int) -> str:
         return f"track_{self.letter}_roller_{k}_link"
 
+    def roller_yaw(self, k: int) -> str:
+        return f"track_{self.letter}_roller_{k}_yaw"
+
+    def roller_fork_link(self, k: int) -> str:
+        return f"track_{self.letter}_roller_{k}_fork"
+
 
 MODULES = tuple(ModuleNames(letter) for letter in MODULE_LETTERS)
 
@@ -74,17 +83,28 @@ def roller_offsets(cfg: RobotConfig) -> list[float]:
     return [(k - (t.roller_count - 1) / 2.0) * t.roller_spacing for k in range(t.roller_count)]
 
 
+def yawed_rollers(cfg: RobotConfig) -> list[int]:
+    """Indices of the rollers with a caster (yaw) joint: those off the tilt pivot. A roller at the pivot runs on
+    the module's own path and needs none (its fork is then rigid); none without `roller_yaw`."""
+    if cfg.module.track.roller_yaw is None:
+        return []
+    return [k for k, x in enumerate(roller_offsets(cfg)) if abs(x) > 1e-9]
+
+
 def roller_centre_radius(cfg: RobotConfig) -> float:
     """m, distance of the roller axles from the body axis at zero compression."""
     return cfg.module.extended_contact_radius - cfg.module.track.roller_radius
 
 
 def joint_names(cfg: RobotConfig) -> tuple[str, ...]:
-    """The /joint_states order: drive joints, then the rollers track by track, then slide/tilt module by module."""
+    """The /joint_states order: drive joints, then the rollers track by track, then slide/tilt module by module,
+    then (caster rollers only) the roller yaw joints track by track."""
+    n = cfg.module.track.roller_count
     drives = [m.drive for m in MODULES]
-    rollers = [m.roller(k) for m in MODULES for k in range(cfg.module.track.roller_count)]
+    rollers = [m.roller(k) for m in MODULES for k in range(n)]
     modules = [name for m in MODULES for name in (m.slide, m.tilt)]
-    return (*drives, *rollers, *modules)
+    yaws = [m.roller_yaw(k) for m in MODULES for k in yawed_rollers(cfg)]
+    return (*drives, *rollers, *modules, *yaws)
 
 
 def _f(x: float) -> str:
@@ -145,10 +165,21 @@ def robot_urdf(cfg: RobotConfig) -> str:
         parts.append(_joint(names.drive, "continuous", names.frame_link, names.sprocket_link,
                             (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
         ri = t.roller_inertia
+        yaw = t.roller_yaw
+        yawed = yawed_rollers(cfg)
         for k, x in enumerate(roller_offsets(cfg)):
-            parts.append(_link(names.roller_link(k), _inertial(t.roller_mass, ri / 2, ri / 2, ri)
-                               + roller_vis + roller_col))
-            parts.append(_joint(names.roller(k), "continuous", names.frame_link, names.roller_link(k),
-                                (x, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+            mass = t.roller_mass + (yaw.fork_mass if yaw is not None and k not in yawed else 0.0)
+            parts.append(_link(names.roller_link(k), _inertial(mass, ri / 2, ri / 2, ri) + roller_vis + roller_col))
+            if k not in yawed:
+                parts.append(_joint(names.roller(k), "continuous", names.frame_link, names.roller_link(k),
+                                    (x, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+                continue
+            parts.append(_link(names.roller_fork_link(k), _box_inertial(yaw.fork_mass, 0.01, 0.01, 0.01)))
+            parts.append(_joint(
+                names.roller_yaw(k), "revolute", names.frame_link, names.roller_fork_link(k),
+                (x + yaw.trail, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0),
+                f'<limit lower="{_f(-yaw.limit)}" upper="{_f(yaw.limit)}" effort="1000" velocity="10"/>'))
+            parts.append(_joint(names.roller(k), "continuous", names.roller_fork_link(k), names.roller_link(k),
+                                (-yaw.trail, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
     parts.append("</robot>\n")
     return "\n".join(parts)

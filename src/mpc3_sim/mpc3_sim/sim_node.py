@@ -104,15 +104,15 @@ class SimNode(Node):
         self.pacer = RealtimePacer(self.params.real_time_factor)
         self.meter = FactorMeter()
         self.achieved_factor = 0.0
-        self.state_tick = Decimator(self.params.state_publish_rate_hz)
-        self.marker_tick = Decimator(self.params.marker_rate_hz)
+        self.state_tick = Decimator(self.params.state_publish_rate_hz, self.params.physics_rate_hz)
+        self.marker_tick = Decimator(self.params.marker_rate_hz, self.params.physics_rate_hz)
         self.limits = {k: RateLimiter(WARN_PERIOD) for k in ("timeout", "refused", "names", "clamp", "stale")}
         self.next_diagnostics = time.monotonic()
         self.wait_started = 0.0
 
         self._make_interfaces(robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.executor_ = _make_executor(self.context)
+        self.executor_ = SingleThreadedExecutor(context=self.context)
         self.executor_.add_node(self)
         self.get_logger().info(
             f"{self.params.mode} mode, physics {self.params.physics_rate_hz:g} Hz, control "
@@ -285,13 +285,18 @@ class SimNode(Node):
                 self._lockstep_cycle()
             else:
                 self._realtime_cycle()
-            now = time.monotonic()
-            if now >= self.next_diagnostics:
-                self.next_diagnostics = now + DIAGNOSTICS_PERIOD
-                self._publish_diagnostics()
+            self._housekeeping()
 
     def _spin(self, timeout: float) -> None:
-        self.executor_.spin_once(timeout_sec=timeout)
+        """Serve callbacks for up to `timeout` s (never longer than the diagnostics period), then housekeeping."""
+        self.executor_.spin_once(timeout_sec=min(timeout, DIAGNOSTICS_PERIOD))
+        self._housekeeping()
+
+    def _housekeeping(self) -> None:
+        now = time.monotonic()
+        if now >= self.next_diagnostics:
+            self.next_diagnostics = now + DIAGNOSTICS_PERIOD
+            self._publish_diagnostics()
 
     def _publish_state(self) -> int:
         """Publish /clock and /joint_states of the current step (and the decimated topics on their ticks)."""
@@ -299,8 +304,8 @@ class SimNode(Node):
         self.pub_clock.publish(self.msg_clock.build(stamp))
         js = self.world.joint_state()
         self.pub_joints.publish(self.msg_joints.build(stamp, js.position, js.velocity, js.effort))
-        state_due = self.state_tick.due(stamp)
-        marker_due = self.marker_tick.due(stamp)
+        state_due = self.state_tick.due(self.world.step_count)
+        marker_due = self.marker_tick.due(self.world.step_count)
         if state_due or marker_due:
             contacts = self.world.contacts()
             body = self.world.body_state()
@@ -340,6 +345,12 @@ class SimNode(Node):
         self.published_ns = None
 
     def _lockstep_cycle(self) -> None:
+        if not self.armed:
+            # Hold at the current step, publishing nothing, until the differential is there: the first state it
+            # gets is then the one it answers (no lost or duplicated first step).
+            self._spin(IDLE_SPIN)
+            self._try_arm()
+            return
         if self.published_ns is None:
             self.inbox.expect(self._publish_state())
             self.wait_started = time.monotonic()
@@ -347,19 +358,13 @@ class SimNode(Node):
                 return
         epoch = self.epoch
         while not self.inbox.answered:
-            if not self.armed:
-                self._spin(IDLE_SPIN)
-                if self._try_arm():
-                    self.inbox.expect(self._publish_state())   # re-send: the first one had no subscriber
-                    self.wait_started = time.monotonic()
-            else:
-                remaining = self.params.torque_timeout - (time.monotonic() - self.wait_started)
-                if remaining <= 0.0:
-                    self.count.timeouts += 1
-                    self._warn("timeout", f"no torque reply for t = {self.published_ns * 1e-9:.6f} s within "
-                                          f"{self.params.torque_timeout:g} s: stepping limp")
-                    break
-                self._spin(remaining)
+            remaining = self.params.torque_timeout - (time.monotonic() - self.wait_started)
+            if remaining <= 0.0:
+                self.count.timeouts += 1
+                self._warn("timeout", f"no torque reply for t = {self.published_ns * 1e-9:.6f} s within "
+                                      f"{self.params.torque_timeout:g} s: stepping limp")
+                break
+            self._spin(remaining)
             if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
                 return    # reset: start over at t = 0; paused: the reply (if any) waits in the inbox
         self._step(self.inbox.torques)
@@ -377,10 +382,12 @@ class SimNode(Node):
         dt_control = self.substeps / self.params.physics_rate_hz
         due = self.pacer.deadline(self.published_ns * 1e-9 + dt_control)
         epoch = self.epoch
-        while (remaining := due - time.monotonic()) > 0.0:
-            self._spin(remaining)
+        while True:   # at least one pass, so a sim running behind the wall clock still takes its commands
+            self._spin(max(due - time.monotonic(), 0.0))
             if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
                 return
+            if time.monotonic() >= due:
+                break
         torques = self.latest.current(time.monotonic(), self.params.torque_timeout)
         if torques is None and self.latest.torques is not None:
             self.count.timeouts += 1
@@ -460,10 +467,3 @@ def main(args: list[str] | None = None) -> int:
 if __name__ == "__main__":
     sys.exit(main())
 
-
-def _make_executor(context):
-    import os
-    if os.environ.get("MPC3_EVENTS_EXECUTOR") == "1":
-        from rclpy.experimental import EventsExecutor
-        return EventsExecutor(context=context)
-    return SingleThreadedExecutor(context=context)

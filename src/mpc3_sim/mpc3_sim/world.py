@@ -19,9 +19,9 @@ import pybullet as p
 from . import contacts as contact_math
 from .config.robot import RobotConfig
 from .geometry import PipeNetwork
-from .module_springs import module_spring_force, preload_compression, tilt_spring_torque
+from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import wall_meshes
-from .robot_model import MODULES, joint_names, robot_urdf
+from .robot_model import MODULES, joint_names, robot_urdf, roller_offsets, yawed_rollers
 
 
 @dataclass(frozen=True)
@@ -145,7 +145,8 @@ class SimWorld:
         self._meshes = wall_meshes(network, settings.wall_facets, settings.wall_ring_step,
                                    math.radians(settings.wall_ring_bend_deg))
         self._last_torques = np.zeros(3)
-        self._spring_efforts = np.zeros(6)
+        nyaw = 3 * len(yawed_rollers(robot))
+        self._spring_efforts = np.zeros(6 + nyaw)
         self._build()
 
     # ------------------------------------------------------------------ construction
@@ -191,8 +192,16 @@ class SimWorld:
         self._drive = [index[m.drive] for m in MODULES]
         self._slides = [index[m.slide] for m in MODULES]
         self._tilts = [index[m.tilt] for m in MODULES]
-        self._springs = [j for pair in zip(self._slides, self._tilts, strict=True) for j in pair]
         nroll = self.robot.module.track.roller_count
+        yaw = self.robot.module.track.roller_yaw
+        yawed = yawed_rollers(self.robot)
+        self._yaws = [index[m.roller_yaw(k)] for m in MODULES for k in yawed]
+        # spring joints: slide/tilt module by module, then the roller yaws (the order of _spring_efforts)
+        self._springs = [j for pair in zip(self._slides, self._tilts, strict=True) for j in pair] + self._yaws
+        # where each spring effort goes in joint_state()
+        self._spring_slots = [self.joint_names.index(n) for n in
+                              [x for m in MODULES for x in (m.slide, m.tilt)]
+                              + [m.roller_yaw(k) for m in MODULES for k in yawed]]
         self._rollers = [[index[m.roller(k)] for k in range(nroll)] for m in MODULES]
         self._frames = list(self._tilts)  # a link's index is its parent joint's: module_X_frame
         self._roller_track = {j: i for i, row in enumerate(self._rollers) for j in row}
@@ -217,6 +226,8 @@ class SimWorld:
                              physicsClientId=c)
             p.changeDynamics(rid, j_tilt, jointLowerLimit=-lim, jointUpperLimit=lim, physicsClientId=c)
             p.resetJointState(rid, j_slide, self.preload, 0.0, physicsClientId=c)
+        for j in self._yaws:
+            p.changeDynamics(rid, j, jointLowerLimit=-yaw.limit, jointUpperLimit=yaw.limit, physicsClientId=c)
         self._gears = []
         for i, row in enumerate(self._rollers):
             for j in row:
@@ -225,6 +236,20 @@ class SimWorld:
                 p.changeConstraint(g, gearRatio=-1.0, maxForce=self.settings.gear_max_force,
                                    erp=self.settings.gear_erp, physicsClientId=c)
                 self._gears.append(g)
+        self._yaw_links = []
+        if yawed:
+            # the belt couples its rollers' yaws: psi_k = psi_0 x_k / x_0 (a lateral bend, never a crab)
+            x = np.array(roller_offsets(self.robot))
+            n = len(yawed)
+            for i in range(3):
+                row = self._yaws[i * n:(i + 1) * n]
+                for k in range(1, n):
+                    g = p.createConstraint(rid, row[0], rid, row[k], p.JOINT_GEAR, [0.0, 1.0, 0.0],
+                                           [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
+                    p.changeConstraint(g, gearRatio=float(-x[yawed[0]] / x[yawed[k]]),
+                                       maxForce=self.settings.gear_max_force, erp=self.settings.gear_erp,
+                                       physicsClientId=c)
+                    self._yaw_links.append(g)
 
     # ------------------------------------------------------------------ stepping
     def _apply_springs(self) -> None:
@@ -237,8 +262,11 @@ class SimWorld:
             a, ad = states[2 * i + 1][0], states[2 * i + 1][1]
             eff[2 * i] = module_spring_force(q, qd, m)
             eff[2 * i + 1] = tilt_spring_torque(a, ad, m)
-        # slide axis points toward the body: the spring pushes the module out, i.e. a negative joint force
-        forces = [*self._last_torques.tolist(), -eff[0], -eff[1], -eff[2], -eff[3], -eff[4], -eff[5]]
+        for k in range(6, len(states)):
+            eff[k] = roller_yaw_torque(states[k][0], states[k][1], m)
+        # slide axis points toward the body: the spring pushes the module out, i.e. a negative joint force;
+        # tilt and yaw springs restore, i.e. act against the angle
+        forces = [*self._last_torques.tolist(), *(-eff).tolist()]
         p.setJointMotorControlArray(self._robot, self._torque_joints, p.TORQUE_CONTROL, forces=forces,
                                     physicsClientId=c)
 
@@ -279,7 +307,7 @@ class SimWorld:
         vel = np.array([s[1] for s in states])
         eff = np.zeros(len(states))
         eff[:3] = self._last_torques
-        eff[-6:] = self._spring_efforts
+        eff[self._spring_slots] = self._spring_efforts
         return JointSnapshot(self.joint_names, pos, vel, eff)
 
     def track_speeds(self) -> np.ndarray:

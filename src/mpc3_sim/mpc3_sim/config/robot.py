@@ -29,6 +29,23 @@ class SpringConfig(StrictModel):
     tilt_damping: NonNegative    # N m s/rad, viscous friction of the front/rear asymmetric compression
 
 
+class RollerYawConfig(StrictModel):
+    """A passive caster (yaw) joint per roller off the tilt pivot, about the module's radial axis through a pivot
+    `trail` ahead of the roller centre. The belt couples the yaws of one track (psi_k = kappa x_k: it bends
+    sideways into an arc, it never crabs); a centring spring-damper per roller stands for the belt's lateral
+    bending stiffness."""
+
+    stiffness: Positive          # N m/rad per roller
+    damping: NonNegative         # N m s/rad per roller
+    limit_deg: float = Field(gt=0.0, le=45.0, allow_inf_nan=False, strict=False)   # deg, +- stop
+    trail: Length                # m, pivot ahead of the roller centre along the track: the sideways force steers
+    fork_mass: Positive          # kg, the link between the pivot and the roller axle
+
+    @property
+    def limit(self) -> float:
+        return math.radians(self.limit_deg)
+
+
 class TrackConfig(StrictModel):
     """One track, simplified (as in the paper's Adams model) into a row of rollers turning together."""
 
@@ -42,7 +59,8 @@ class TrackConfig(StrictModel):
     sprocket_inertia: Positive       # kg m^2 about its axle
     friction: Positive               # Coulomb coefficient of the track surface (combined with the wall's by product)
     lateral_friction_ratio: float = Field(gt=0.0, le=1.0, allow_inf_nan=False, strict=False)
-    # ratio of friction across the track (along the roller axle) to friction along it: a track's sideways compliance
+    # ratio of friction across the track (along the roller axle) to friction along it
+    roller_yaw: RollerYawConfig | None = None     # None: rollers fixed in yaw (rigid row)
 
 
 class ModuleConfig(StrictModel):
@@ -72,7 +90,8 @@ class ModuleConfig(StrictModel):
     @property
     def mass(self) -> float:
         t = self.track
-        return self.carriage_mass + self.frame_mass + t.sprocket_mass + t.roller_count * t.roller_mass
+        fork = 0.0 if t.roller_yaw is None else t.roller_yaw.fork_mass
+        return self.carriage_mass + self.frame_mass + t.sprocket_mass + t.roller_count * (t.roller_mass + fork)
 
 
 class RobotConfig(StrictModel):

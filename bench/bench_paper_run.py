@@ -1,0 +1,82 @@
+"""The paper's run over ROS 2 against the same run without ROS, measured in one benchmark run.
+
+1. Pure physics: SimWorld driven in-process by the ood3 drivetrain, stepped like the nodes (bench/paper_run.py),
+   with the sim node's physics settings (config/params/sim.yaml) and the scenario's rates.
+2. The three nodes over DDS in lockstep: `scenario` (mpc3_monitor.scenario.run_scenario) starts sim_node,
+   differential_node and monitor_node as `ros2 run` would, records the bag, stops when the robot leaves the pipe.
+
+Prints both real-time factors, their ratio, the lockstep round-trip latency the sim measured (median, p99) and the
+peak RSS of each node. Run with the workspace sourced (`make bench` does):
+
+    source ros2_ws/install/setup.bash && python bench/bench_paper_run.py [--scenario paper_mu0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_run import paper_run  # noqa: E402  (puts src/mpc3_sim and src/mpc3_differential on sys.path)
+
+from mpc3_monitor.scenario import run_scenario, scenario_path  # noqa: E402
+from mpc3_sim.config import load_scenario  # noqa: E402
+from mpc3_sim.world import WorldSettings  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+LATENCY = re.compile(r"lockstep round trip: median (?P<median>[0-9.]+) us, p99 (?P<p99>[0-9.]+) us")
+
+
+def sim_settings(scenario) -> WorldSettings:
+    """The WorldSettings the sim node uses: its params file, then the scenario's rates."""
+    doc = yaml.safe_load((REPO / "config" / "params" / "sim.yaml").read_text())
+    params = doc["mpc3_sim"]["ros__parameters"]
+    return WorldSettings(physics_rate_hz=scenario.sim.physics_rate_hz,
+                         solver_iterations=int(params.get("solver_iterations", WorldSettings().solver_iterations)))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default="paper_mu0")
+    args = parser.parse_args()
+    scenario = load_scenario(scenario_path(args.scenario))
+
+    pure = paper_run(scenario.orientation_deg, settings=sim_settings(scenario),
+                     control_rate_hz=scenario.sim.control_rate_hz)
+    print(f"pure physics : {pure.sim_time:7.2f} s sim in {pure.wall_time:6.2f} s wall = "
+          f"{pure.real_time_factor:5.2f}x real time (finished: {pure.finished})")
+
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(90 + os.getpid() % 10)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    with tempfile.TemporaryDirectory(prefix="mpc3_bench_") as tmp:
+        bag = Path(tmp) / "bag"
+        ros = run_scenario(scenario, bag, Path(tmp) / "logs", env=env, progress=False)
+        sim_log = ros.logs["sim"].read_text(errors="replace")
+    stepping_rtf = ros.sim_time / ros.stepping_wall_time
+    print(f"ROS lockstep : {ros.sim_time:7.2f} s sim in {ros.stepping_wall_time:6.2f} s wall stepping = "
+          f"{stepping_rtf:5.2f}x real time ({ros.wall_time:.2f} s wall with start-up: "
+          f"{ros.real_time_factor:.2f}x; stop: {ros.stop_reason})")
+    # Same sim time in both runs up to the stop condition; compare wall time per second of sim time.
+    slowdown = (ros.stepping_wall_time / ros.sim_time) / (pure.wall_time / pure.sim_time)
+    print(f"ratio        : ROS run is {slowdown:.2f}x slower than pure physics (target <= 2.0); "
+          f"ROS real-time factor {stepping_rtf:.2f} (target >= 5.0)")
+    match = LATENCY.search(sim_log)
+    if match:
+        print(f"lockstep round trip (sim publishes /joint_states -> torque reply): median {match['median']} us, "
+              f"p99 {match['p99']} us")
+    else:
+        print("lockstep round trip: the sim log has no latency line")
+    for name, mib in ros.peak_rss_mib.items():
+        print(f"peak RSS {name:12s}: {mib:7.1f} MiB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,299 @@
+"""The installed sim node over real DDS, answered in lockstep by an in-test node (the differential's role)."""
+
+from __future__ import annotations
+
+import itertools
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import wait_for
+from nodeproc import NodeProcess
+
+REPO = Path(__file__).resolve().parents[1]
+PARAMS = REPO / "config" / "params" / "sim.yaml"
+HORIZONTAL = "networks/elbow_horizontal.yaml"   # starts with a 0.6 m level straight
+TRACKS = ("track_a", "track_b", "track_c")
+STEP_NS = [(n * 10**9 * 2 + 240) // 480 for n in range(2000)]   # round(n / 240 s) in ns
+
+pytestmark = pytest.mark.ros
+
+
+def stamp_ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+class Replier:
+    """Answers every /joint_states with `law(n_replied) -> 3 torques` (None: no reply) and records topics."""
+
+    def __init__(self, context, law=lambda n: (0.0, 0.0, 0.0), armed: bool = True):
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import TwistStamped, WrenchStamped
+        from nav_msgs.msg import Odometry
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Float64MultiArray, String
+        from std_srvs.srv import Trigger
+        from visualization_msgs.msg import MarkerArray
+
+        deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.law = law
+        self.node = rclpy.create_node("sim_test_replier", context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.JointState = JointState
+        self.pub = None
+        if armed:
+            self.arm()
+        self.joints: list = []
+        self.replied = 0
+        self.topics: dict[str, list] = {}
+        self.node.create_subscription(JointState, "/joint_states", self._on_joints, deep)
+        for topic, kind, qos in (("/clock", Clock, deep), ("/odom", Odometry, deep),
+                                 ("/mpc3/track_a/contact", WrenchStamped, deep),
+                                 ("/mpc3/track_b/contact_velocity", TwistStamped, deep),
+                                 ("/mpc3/progress", Float64MultiArray, deep),
+                                 ("/mpc3/robot_markers", MarkerArray, deep),
+                                 ("/diagnostics", DiagnosticArray, deep),
+                                 ("/robot_description", String, latched),
+                                 ("/mpc3/pipe_markers", MarkerArray, latched)):
+            self.topics[topic] = []
+            self.node.create_subscription(kind, topic, self.topics[topic].append, qos)
+        self.clients = {name: self.node.create_client(Trigger, f"/mpc3_sim/{name}")
+                        for name in ("reset", "pause", "resume")}
+        self.Trigger = Trigger
+
+    def arm(self) -> None:
+        """Create the torque publisher (the sim holds until it has matched one)."""
+        self.pub = self.node.create_publisher(self.JointState, "/mpc3/track_torque_command", 10)
+
+    def _on_joints(self, msg) -> None:
+        self.joints.append(msg)
+        torques = self.law(self.replied)
+        if torques is None or self.pub is None:
+            return
+        self.pub.publish(self.JointState(header=msg.header, name=list(TRACKS), effort=[float(t) for t in torques]))
+        self.replied += 1
+
+    def spin(self, timeout: float) -> None:
+        self.executor.spin_once(timeout_sec=timeout)
+
+    def wait(self, condition, timeout: float = 30.0, what: str = "condition") -> None:
+        wait_for(condition, timeout, spin=self.spin, what=what)
+
+    def call(self, name: str):
+        client = self.clients[name]
+        self.wait(lambda: client.service_is_ready(), what=f"service {name}")
+        future = client.call_async(self.Trigger.Request())
+        self.wait(future.done, what=f"{name} response")
+        return future.result()
+
+    def last_diagnostics(self) -> dict[str, str]:
+        status = self.topics["/diagnostics"][-1].status[0]
+        return {kv.key: kv.value for kv in status.values}
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def joint(msg, name: str, field: str) -> float:
+    return getattr(msg, field)[list(msg.name).index(name)]
+
+
+def start_sim(node_env, tmp_path, **parameters) -> NodeProcess:
+    params = {"network_config": HORIZONTAL, **parameters}
+    return NodeProcess("mpc3_sim", "sim_node", node_env, tmp_path, params_files=[PARAMS], parameters=params)
+
+
+def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
+    with start_sim(node_env, tmp_path, torque_timeout=5.0) as sim:
+        r = Replier(rclpy_context, armed=False)   # subscribed, but no torque publisher yet: the sim holds
+        try:
+            r.wait(lambda: "mpc3_sim" in r.node.get_node_names(), what="node mpc3_sim in the graph")
+            r.wait(lambda: r.topics["/diagnostics"], what="/diagnostics")
+            diag = r.last_diagnostics()
+            assert diag["state"] == "waiting for a torque publisher" and diag["steps"] == "0"
+            r.arm()
+            r.wait(lambda: len(r.joints) >= 300, what="300 joint states")
+            r.wait(lambda: r.topics["/robot_description"] and r.topics["/mpc3/pipe_markers"], what="latched")
+            assert "<robot" in r.topics["/robot_description"][0].data
+            wall, centre = r.topics["/mpc3/pipe_markers"][0].markers
+            assert len(wall.points) % 3 == 0 and len(wall.points) > 1000 and len(centre.points) > 100
+            # stamps: joint states are exactly n / 240 s, consecutive, and /clock carries the same values
+            js = [stamp_ns(m.header.stamp) for m in r.joints]
+            start = STEP_NS.index(js[0])
+            assert js[:250] == STEP_NS[start:start + 250]
+            clocks = {stamp_ns(m.clock) for m in r.topics["/clock"]}
+            assert set(js[:250]) <= clocks
+            names = list(r.joints[0].name)
+            assert names[:3] == list(TRACKS) and {"module_a_slide", "module_c_tilt", "track_b_roller_0"} <= set(names)
+            assert len(r.joints[0].position) == len(r.joints[0].velocity) == len(r.joints[0].effort) == len(names)
+            # rates per sim second [t0, t0 + 1): 60 Hz state topics, 10 Hz markers
+            t0 = js[0]
+            r.wait(lambda: stamp_ns(r.joints[-1].header.stamp) > t0 + 10**9 + 10**8, what="1.1 s of sim")
+
+            def count(topic, key=lambda m: m.header.stamp):
+                return sum(t0 <= stamp_ns(key(m)) < t0 + 10**9 for m in r.topics[topic])
+
+            assert count("/odom") == pytest.approx(60, abs=1)
+            assert count("/mpc3/track_a/contact") == pytest.approx(60, abs=1)
+            assert count("/mpc3/track_b/contact_velocity") == pytest.approx(60, abs=1)
+            assert count("/mpc3/robot_markers", key=lambda m: m.markers[0].header.stamp) == pytest.approx(10, abs=1)
+            assert count("/clock", key=lambda m: m.clock) == pytest.approx(240, abs=1)
+            assert len(r.topics["/mpc3/progress"]) >= 60 and len(r.topics["/mpc3/progress"][-1].data) == 4
+            assert r.topics["/odom"][-1].header.frame_id == "world"
+            assert r.topics["/mpc3/track_a/contact"][-1].header.frame_id == "track_a_contact"
+            assert r.topics["/mpc3/track_a/contact"][-1].wrench.force.z > 1.0     # pressed against the wall
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0, sim.log()
+        assert "Traceback" not in sim.log()
+
+
+def _run(node_env, tmp_path, rclpy_context, law, steps: int, **parameters):
+    with start_sim(node_env, tmp_path, **parameters) as sim:
+        r = Replier(rclpy_context, law=law)
+        try:
+            r.wait(lambda: len(r.joints) >= steps, timeout=60.0, what=f"{steps} joint states")
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGINT) == 0, sim.log()
+        return r.joints, sim.log()
+
+
+def test_torque_on_track_a_turns_track_a_only(node_env, tmp_path, rclpy_context):
+    # Level straight: track A spins up at once; B and C only roll along once the body gets going, so compare
+    # after 10 steps (42 ms), when the body has barely moved.
+    joints, _ = _run(node_env, tmp_path, rclpy_context, lambda n: (2.0, 0.0, 0.0), 60)
+    va, vb, vc = (joint(joints[10], t, "velocity") for t in TRACKS)
+    assert va > 5.0 and abs(vb) < va / 3 and abs(vc) < va / 3, (va, vb, vc)
+    first = [joint(m, "track_a", "velocity") for m in joints[:11]]
+    assert all(b > a for a, b in itertools.pairwise(first[1:])), first    # A keeps accelerating
+    assert [joint(joints[10], t, "effort") for t in TRACKS] == [2.0, 0.0, 0.0]
+
+
+def test_torques_are_clamped(node_env, tmp_path, rclpy_context):
+    joints, log = _run(node_env, tmp_path, rclpy_context, lambda n: (100.0, -100.0, 0.5), 30, max_track_torque=1.5)
+    assert [joint(joints[-1], t, "effort") for t in TRACKS] == [1.5, -1.5, 0.5]
+    assert "clamped" in log
+
+
+def test_lockstep_runs_repeat_bit_for_bit(node_env, tmp_path, rclpy_context):
+    law = lambda n: (0.3, 0.2 * np.sin(n / 20.0), -0.1)  # noqa: E731
+    runs = []
+    for run in range(2):
+        (tmp_path / str(run)).mkdir()
+        joints, _ = _run(node_env, tmp_path / str(run), rclpy_context, law, 200)
+        runs.append([(stamp_ns(m.header.stamp), bytes(m.position), bytes(m.velocity), bytes(m.effort))
+                     for m in joints[:200]])
+    assert runs[0] == runs[1]
+    assert runs[0][-1][2] != runs[0][0][2]                  # something moved
+
+
+def test_limp_on_timeout_keeps_stepping(node_env, tmp_path, rclpy_context):
+    with start_sim(node_env, tmp_path, torque_timeout=0.02) as sim:
+        r = Replier(rclpy_context, law=lambda n: (1.0, 1.0, 1.0) if n < 50 else None)
+        try:
+            r.wait(lambda: len(r.joints) >= 100, what="100 joint states (50 answered, then limp)")
+            efforts = [joint(r.joints[-1], t, "effort") for t in TRACKS]
+            assert efforts == [0.0, 0.0, 0.0]
+            r.wait(lambda: r.topics["/diagnostics"] and int(r.last_diagnostics()["torque_timeouts"]) >= 20,
+                   what="timeouts reported on /diagnostics")
+            assert r.last_diagnostics()["torques_live"] == "false"
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0
+        assert "stepping limp" in sim.log()
+
+
+def test_pause_resume_reset(node_env, tmp_path, rclpy_context):
+    with start_sim(node_env, tmp_path) as sim:
+        r = Replier(rclpy_context)
+        try:
+            r.wait(lambda: len(r.joints) >= 50, what="50 joint states")
+            assert r.call("pause").success
+            held = stamp_ns(r.joints[-1].header.stamp)
+            n_diag = len(r.topics["/diagnostics"])
+            r.wait(lambda: len(r.topics["/diagnostics"]) >= n_diag + 2, what="two diagnostics while paused")
+            assert r.last_diagnostics()["state"] == "paused"
+            assert stamp_ns(r.joints[-1].header.stamp) == held
+            assert max(stamp_ns(m.clock) for m in r.topics["/clock"]) == held
+            assert r.call("resume").success
+            r.wait(lambda: stamp_ns(r.joints[-1].header.stamp) > held + 10**8, what="time to advance again")
+            n = len(r.joints)
+            assert r.call("reset").success
+            r.wait(lambda: any(stamp_ns(m.header.stamp) == 0 for m in r.joints[n:]), what="a state at t = 0")
+            after = [stamp_ns(m.header.stamp) for m in r.joints[n:]]
+            zero = after.index(0)
+            r.wait(lambda: len(r.joints) >= n + zero + 20, what="steps after the reset")
+            after = [stamp_ns(m.header.stamp) for m in r.joints[n + zero:n + zero + 20]]
+            assert after == STEP_NS[:20]
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGINT) == 0
+
+
+def test_broken_config_exits_2_naming_the_file(node_env, tmp_path):
+    sim = start_sim(node_env, tmp_path, network_config="networks/does_not_exist.yaml")
+    with sim:
+        sim.proc.wait(60)
+        log = sim.log()
+    assert sim.proc.returncode == 2, log
+    assert "does_not_exist.yaml" in log and "Traceback" not in log
+
+
+def test_bad_parameter_exits_2_with_the_range(node_env, tmp_path):
+    sim = start_sim(node_env, tmp_path, control_rate_hz=100.0)
+    with sim:
+        sim.proc.wait(60)
+        log = sim.log()
+    assert sim.proc.returncode == 2, log
+    assert "control_rate_hz" in log and "Traceback" not in log
+
+
+def test_realtime_mode_applies_latest_torques(node_env, tmp_path, rclpy_context):
+    with start_sim(node_env, tmp_path, mode="realtime", real_time_factor=4.0) as sim:
+        r = Replier(rclpy_context, law=lambda n: (0.5, 0.25, 0.0))
+        try:
+            r.wait(lambda: len(r.joints) >= 120, what="120 joint states")
+            assert [joint(r.joints[-1], t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0]
+            r.wait(lambda: r.topics["/diagnostics"] and r.last_diagnostics()["steps"] != "0", what="diagnostics")
+            assert r.last_diagnostics()["mode"] == "realtime"
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0
+
+
+def test_parameters_at_run_time(node_env, tmp_path, rclpy_context):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    with start_sim(node_env, tmp_path) as sim:
+        r = Replier(rclpy_context)
+        try:
+            client = AsyncParameterClient(r.node, "mpc3_sim")
+            r.wait(lambda: client.services_are_ready(), what="parameter services")
+
+            def set_one(name, value):
+                future = client.set_parameters([Parameter(name, value=value)])
+                r.wait(future.done, what=f"set {name}")
+                return future.result().results[0]
+
+            assert set_one("torque_timeout", 0.5).successful
+            assert set_one("marker_rate_hz", 0.0).successful
+            refused = set_one("physics_rate_hz", 1000.0)
+            assert not refused.successful and "cannot change while the node runs" in refused.reason
+            refused = set_one("real_time_factor", -1.0)
+            assert not refused.successful
+            refused = set_one("use_sim_time", True)
+            assert not refused.successful and "clock source" in refused.reason
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0
