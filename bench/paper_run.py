@@ -140,7 +140,8 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
                               finished, stopped)
 
 
-__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings", "differential_values",
+__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings",
+           "differential_values",
            "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "section_mu",
            "steady_section_speeds", "theoretical_track_speeds"]
 

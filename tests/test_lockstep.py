@@ -161,3 +161,16 @@ def test_rates_must_fit_together():
     assert problems[0][0] == "control_rate_hz" and "divide" in problems[0][1]
     _, problems = validate(_defaults() | {"control_rate_hz": 120.0, "state_publish_rate_hz": 200.0})
     assert problems[0][0] == "state_publish_rate_hz"
+
+
+def test_round_trip_stats_percentiles_in_microseconds():
+    from mpc3_sim.lockstep import RoundTripStats
+
+    stats = RoundTripStats()
+    assert math.isnan(stats.percentile_us(50))
+    for us in range(1, 101):           # 1 .. 100 us
+        stats.record(us * 1e-6)
+    assert len(stats) == 100
+    assert stats.percentile_us(50) == pytest.approx(50.5)
+    assert stats.percentile_us(99) == pytest.approx(99.01)
+    assert stats.summary() == "lockstep round trip: median 50 us, p99 99 us over 100 steps"

@@ -261,14 +261,17 @@ class DifferentialNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.SIGINT)
+    # Our own SIGINT/SIGTERM handlers only raise a flag the loop checks; rclpy's default handlers would shut the
+    # context down under our feet (a signal during start-up then fails inside create_publisher).
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = False
 
-    def on_sigterm(signum, frame) -> None:
+    def on_signal(signum, frame) -> None:
         nonlocal stop
         stop = True
 
-    signal.signal(signal.SIGTERM, on_sigterm)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     node = None
     code = 0
     try:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import time
+from array import array
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -248,3 +249,26 @@ class FactorMeter:
     def restart(self, sim_time: float) -> None:
         self._wall = self.now()
         self._sim = sim_time
+
+
+class RoundTripStats:
+    """Wall-clock round trips of the lockstep exchange: /joint_states published -> matching torque reply in hand."""
+
+    def __init__(self) -> None:
+        self._samples = array("d")
+
+    def record(self, seconds: float) -> None:
+        self._samples.append(seconds)
+
+    def __len__(self) -> int:
+        return len(self._samples)
+
+    def percentile_us(self, q: float) -> float:
+        """The q-th percentile (0..100) in microseconds; NaN before the first sample."""
+        if not self._samples:
+            return float("nan")
+        return float(np.percentile(np.frombuffer(self._samples, dtype=np.float64), q)) * 1e6
+
+    def summary(self) -> str:
+        return (f"lockstep round trip: median {self.percentile_us(50):.0f} us, p99 {self.percentile_us(99):.0f} us "
+                f"over {len(self)} steps")

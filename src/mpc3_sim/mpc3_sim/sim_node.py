@@ -23,6 +23,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
@@ -36,6 +37,7 @@ from .lockstep import (
     RateLimiter,
     RealtimePacer,
     ReplyInbox,
+    RoundTripStats,
     SimClock,
     parse_torque_command,
 )
@@ -100,6 +102,8 @@ class SimNode(Node):
         self.live = False                    # the last control step ran on commanded torques
         self.published_ns: int | None = None  # stamp of the state published and awaiting its step
         self.inbox = ReplyInbox()
+        self.round_trips = RoundTripStats()
+        self.joints_published_at = 0.0
         self.latest = LatestTorques()
         self.pacer = RealtimePacer(self.params.real_time_factor)
         self.meter = FactorMeter()
@@ -304,6 +308,7 @@ class SimNode(Node):
         self.pub_clock.publish(self.msg_clock.build(stamp))
         js = self.world.joint_state()
         self.pub_joints.publish(self.msg_joints.build(stamp, js.position, js.velocity, js.effort))
+        self.joints_published_at = time.monotonic()
         state_due = self.state_tick.due(self.world.step_count)
         marker_due = self.marker_tick.due(self.world.step_count)
         if state_due or marker_due:
@@ -367,6 +372,8 @@ class SimNode(Node):
             self._spin(remaining)
             if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
                 return    # reset: start over at t = 0; paused: the reply (if any) waits in the inbox
+        if self.inbox.answered:
+            self.round_trips.record(time.monotonic() - self.joints_published_at)
         self._step(self.inbox.torques)
         self.inbox.clear()
 
@@ -414,11 +421,15 @@ class SimNode(Node):
             "limp_steps": self.count.limp_steps, "refused_commands": self.count.refused,
             "stale_replies": self.inbox.stale, "torques_live": self.live, "finished": self.finished,
             "realtime_overruns": self.pacer.overruns,
+            "lockstep_round_trip_median_us": self.round_trips.percentile_us(50),
+            "lockstep_round_trip_p99_us": self.round_trips.percentile_us(99),
         }
         self.pub_diag.publish(sm.diagnostics(self.clock_ns.stamp_ns(self.world.step_count), level, message,
                                              values))
 
     def close(self) -> None:
+        if len(self.round_trips):
+            self.get_logger().info(self.round_trips.summary())
         self.executor_.remove_node(self)
         self.executor_.shutdown(timeout_sec=1.0)
         self.world.close()
@@ -433,14 +444,16 @@ def main(args: list[str] | None = None) -> int:
     stop = {"requested": False}
     node: SimNode | None = None
 
-    def on_sigterm(signum, frame) -> None:
+    def on_signal(signum, frame) -> None:
         stop["requested"] = True
         if node is not None:
             node.stop_requested = True
 
-    # rclpy's own handler (installed by init, it chains to this one) wakes the executor; this one ends the loop.
-    signal.signal(signal.SIGTERM, on_sigterm)
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handlers only raise a flag the loop checks: rclpy's default handlers would shut the
+    # context down under our feet (a signal during start-up then fails inside create_publisher).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
     code = 0
     try:
         from .config import ConfigError
