@@ -9,6 +9,7 @@ WS := ros2_ws
 BUILT := $(WS)/install/.built
 SOURCES := $(shell find src config -type f \( -name '*.py' -o -name '*.xml' -o -name '*.cfg' -o -name '*.yaml' \) -not -path '*/__pycache__/*')
 SCENARIO ?= config/scenarios/paper_mu0.yaml
+SWEEP_ARGS ?=
 PYTEST_ARGS ?=
 
 .PHONY: setup build demo sweep test test-slow lint bench clean
@@ -28,11 +29,14 @@ $(BUILT): $(INSTALLED) $(SOURCES)
 
 build: $(BUILT)
 
+# `ros2 run mpc3_monitor scenario ...` without the ros2 CLI: the installed executable, workspace sourced.
+RUN := source $(WS)/install/setup.bash && $(WS)/install/mpc3_monitor/lib/mpc3_monitor
+
 demo: $(BUILT)
-	source $(WS)/install/setup.bash && $(BIN)/python -m mpc3_monitor.scenario $(SCENARIO)
+	$(RUN)/scenario $(SCENARIO)
 
 sweep: $(BUILT)
-	source $(WS)/install/setup.bash && $(BIN)/python -m mpc3_monitor.sweep
+	$(RUN)/sweep $(SWEEP_ARGS)
 
 lint: $(INSTALLED)
 	$(BIN)/ruff check .

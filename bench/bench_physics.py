@@ -5,10 +5,11 @@ config/params/differential.yaml, stepped as the node steps it: see bench/paper_r
 its motor servo holding the input at 120 rpm, i.e. the mean track speed at 12 rpm = 50.27 mm/s. Prints, per mu,
 sim seconds, wall seconds and the real-time factor (target >= 8x), and per section the mean track speeds over
 its steady part (robot fully inside) against Kim et al. with the targets: straights within 1 %, bends within
-1.5 %.
+1.5 %: first with the commanded mu and v = 50.27 mm/s (the target), then sample by sample with the measured mu
+(the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v).
 
-    python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 240 Hz
-    python bench/bench_physics.py --control-rate 120   # torques exchanged every 2 physics steps
+    python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 120 Hz
+    python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
     python bench/bench_physics.py --quick              # mu = 0 only, stops after the elbow
 """
 
@@ -16,7 +17,15 @@ from __future__ import annotations
 
 import argparse
 
-from paper_run import WorldSettings, kim_errors, paper_network, paper_robot, paper_run
+from paper_run import (
+    WorldSettings,
+    kim_errors,
+    paper_network,
+    paper_robot,
+    paper_run,
+    section_mu,
+    steady_section_speeds,
+)
 
 TOLERANCE = {"straight": 1.0, "bend": 1.5}   # %, the issue's targets
 SPEED_TARGET = 8.0                            # x real time
@@ -26,8 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="mu = 0 only, up to the end of the elbow")
     ap.add_argument("--mu", type=float, nargs="*", help="orientations in deg (default 0 30 60)")
-    ap.add_argument("--control-rate", type=float, default=None,
-                    help="Hz of the torque exchange (default: the physics rate)")
+    ap.add_argument("--control-rate", type=float, default=120.0,
+                    help="Hz of the torque exchange (default 120: 2 physics steps per exchange)")
     ap.add_argument("--physics-rate", type=float, default=WorldSettings.physics_rate_hz)
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
     args = ap.parse_args(argv)
@@ -47,13 +56,19 @@ def main(argv: list[str] | None = None) -> int:
               f"{'ok' if rtf >= SPEED_TARGET else 'MISSED'}; physics {settings.physics_rate_hz:g} Hz, "
               f"{settings.solver_iterations} iterations, control {control:g} Hz)")
         all_ok &= passed and rtf >= SPEED_TARGET
-        for idx, kind, meas, theo, err in kim_errors(res, network, robot.body.length / 2):
+        half = robot.body.length / 2
+        windows = {idx: (lo, hi) for idx, _, _, lo, hi in steady_section_speeds(res, network, half)}
+        fixed, measured = kim_errors(res, network, half), kim_errors(res, network, half, measured=True)
+        for (idx, kind, meas, theo, err), (_, _, _, _, err_m) in zip(fixed, measured, strict=True):
             ok = bool(abs(err).max() <= TOLERANCE[kind])
             all_ok &= ok
             print(f"  section {idx} {kind:8s} measured A/B/C {meas[0] * 1e3:6.2f} {meas[1] * 1e3:6.2f} "
                   f"{meas[2] * 1e3:6.2f} mm/s  theory {theo[0] * 1e3:6.2f} {theo[1] * 1e3:6.2f} "
                   f"{theo[2] * 1e3:6.2f}  error % {err[0]:+5.2f} {err[1]:+5.2f} {err[2]:+5.2f}  "
                   f"(target {TOLERANCE[kind]:g} %: {'ok' if ok else 'MISSED'})")
+            print(f"  {'':18s}vs Kim at the measured mu (mean {section_mu(res, *windows[idx]):5.1f} deg) and v"
+                  f" (mean {meas.mean() * 1e3:5.2f} mm/s): error % {err_m[0]:+5.2f} {err_m[1]:+5.2f} "
+                  f"{err_m[2]:+5.2f}  ({'ok' if abs(err_m).max() <= TOLERANCE[kind] else 'MISSED'})")
     print("all targets met" if all_ok else "some targets MISSED")
     return 0
 

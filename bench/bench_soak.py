@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import os
 import signal
+import struct
 import sys
 import time
 from pathlib import Path
@@ -26,9 +27,10 @@ REPO = Path(__file__).resolve().parents[1]
 for _pkg in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"):
     sys.path.insert(0, str(REPO / "src" / _pkg))
 
-COUNTED = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/motor/state",
-           "/mpc3/differential/gear_speeds", "/mpc3/progress", "/odom", "/mpc3/track_a/contact",
-           "/mpc3/track_b/contact_velocity", "/mpc3/monitor/tracks", "/mpc3/motor/command")
+STAMPED = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/motor/state",
+           "/mpc3/differential/gear_speeds", "/odom", "/mpc3/track_a/contact", "/mpc3/track_b/contact_velocity")
+UNSTAMPED = ("/mpc3/progress", "/mpc3/monitor/tracks", "/mpc3/motor/command")
+COUNTED = STAMPED + UNSTAMPED
 W_IN = 12.566370614359172     # rad/s, 120 rpm
 
 
@@ -42,6 +44,12 @@ def soak_scenario(network: str, minutes: float, half_period: float):
         "name": "soak", "network": network, "drivetrain": "ood3",
         "motor": {"kind": "steps", "points": points}, "sim": {"mode": "lockstep"},
         "stop": {"at_end": False, "max_sim_time": total, "max_wall_time": 1e6}, "storage": "mcap"})
+
+
+def cdr_stamp_ns(data: bytes) -> int:
+    """header.stamp (or Clock.clock) of a CDR message: the first field after the 4-byte encapsulation."""
+    sec, nanosec = struct.unpack_from("<iI", data, 4)
+    return sec * 1_000_000_000 + nanosec
 
 
 def fit_slope(xs: list[float], ys: list[float]) -> float:
@@ -61,8 +69,6 @@ class Counter:
         from mpc3_monitor.topic_discovery import message_class
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.serialization import deserialize_message
-        from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Float64
 
         self.node = rclpy.create_node("soak_counter", context=context)
@@ -71,24 +77,32 @@ class Counter:
         deep = QoSProfile(depth=10000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
         self.counts = dict.fromkeys(COUNTED, 0)
         self.sim_time = 0.0
+        self.warmup = 0.0
         self.Float64 = Float64
-        self._clock, self._deserialize = Clock, deserialize_message
         types = {"/clock": "rosgraph_msgs/msg/Clock", "/odom": "nav_msgs/msg/Odometry",
                  "/mpc3/progress": "std_msgs/msg/Float64MultiArray", "/mpc3/monitor/tracks":
                  "std_msgs/msg/Float64MultiArray", "/mpc3/motor/command": "std_msgs/msg/Float64",
                  "/mpc3/track_a/contact": "geometry_msgs/msg/WrenchStamped",
                  "/mpc3/track_b/contact_velocity": "geometry_msgs/msg/TwistStamped"}
+        self.stamps: dict[str, list[int]] = {t: [] for t in STAMPED}
+        self.late: dict[str, int] = dict.fromkeys(UNSTAMPED, 0)  # received at sim time >= the warm-up
         self.subs = [self.node.create_subscription(message_class(types.get(t, "sensor_msgs/msg/JointState")), t,
                                                    self._counter(t), deep, raw=True) for t in COUNTED]
         self.cmd_pub = self.node.create_publisher(Float64, "/mpc3/motor/command", deep)
         self.commands_sent = 0
 
     def _counter(self, topic: str):
+        stamps = self.stamps.get(topic)
+
         def on_message(data: bytes) -> None:
             self.counts[topic] += 1
-            if topic == "/clock":
-                c = self._deserialize(data, self._clock).clock
-                self.sim_time = c.sec + c.nanosec * 1e-9
+            if stamps is not None:
+                stamp = cdr_stamp_ns(data)
+                stamps.append(stamp)
+                if topic == "/clock":
+                    self.sim_time = stamp * 1e-9
+            elif self.sim_time >= self.warmup:
+                self.late[topic] += 1
         return on_message
 
     def command(self, speed: float) -> None:
@@ -116,11 +130,21 @@ def call_pause(counter: Counter, timeout: float = 20.0) -> str:
     return future.result().message
 
 
-def bag_counts(bag: Path) -> dict[str, int]:
+def bag_contents(bag: Path, warmup_ns: int) -> tuple[dict[str, int], dict[str, set[int]], dict[str, int]]:
+    """Per topic: message count, the stamps of the stamped topics, and the count received after the warm-up."""
     from rosbags.rosbag2 import Reader
 
+    counts: dict[str, int] = {}
+    stamps: dict[str, set[int]] = {t: set() for t in STAMPED}
+    late = dict.fromkeys(UNSTAMPED, 0)
     with Reader(bag) as reader:
-        return {c.topic: c.msgcount for c in reader.connections}
+        for conn, timestamp, data in reader.messages():
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+            if conn.topic in stamps:
+                stamps[conn.topic].add(cdr_stamp_ns(data))
+            elif conn.topic in late and timestamp >= warmup_ns:
+                late[conn.topic] += 1
+    return counts, stamps, late
 
 
 def main() -> int:
@@ -130,6 +154,7 @@ def main() -> int:
     parser.add_argument("--half-period", type=float, default=15.0, help="s of sim time per direction")
     parser.add_argument("--install", type=Path, help="colcon install dir (default: the sourced environment)")
     parser.add_argument("--out", type=Path, default=Path("/tmp") / f"mpc3_soak_{os.getpid()}")
+    parser.add_argument("--warmup", type=float, default=5.0, help="sim s before drops are counted")
     parser.add_argument("--sample-period", type=float, default=10.0, help="wall s between two RSS samples")
     args = parser.parse_args()
 
@@ -152,6 +177,7 @@ def main() -> int:
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]), args=[])
     counter = Counter(context)
+    counter.warmup = args.warmup
     procs = {name: start(commands[name], env, args.out / f"{name}.log") for name in ("monitor", "differential",
                                                                                      "sim")}
     ps = {name: psutil.Process(p.pid) for name, p in procs.items()}
@@ -221,17 +247,27 @@ def main() -> int:
         slope = fit_slope([t for t, _ in later], [r for _, r in later])
         print(f"  {name:12s} {rows[0][1]:7.1f} -> {rows[-1][1]:7.1f}  ({rows[-1][1] - rows[0][1]:+.1f} MiB over "
               f"{sim_minutes:.1f} sim-min), slope {slope:+.3f} MiB per sim-minute")
-    recorded = bag_counts(bag)
-    print("messages: received here / recorded in the bag (dropped = received - recorded)")
+    warmup_ns = round(args.warmup * 1e9)
+    recorded, bag_stamps, bag_late = bag_contents(bag, warmup_ns)
+    print(f"messages: received by this script / recorded in the bag; then, from sim time {args.warmup:g} s on "
+          "(both subscribed), stamps received here but missing from the bag (dropped)")
     dropped_total = 0
     for topic in COUNTED:
-        got = counter.counts[topic]
+        got, rec = counter.counts[topic], recorded.get(topic, 0)
+        if topic in STAMPED:
+            mine = {t for t in counter.stamps[topic] if t >= warmup_ns}
+            missing = len(mine - bag_stamps[topic])
+            extra = len({t for t in bag_stamps[topic] if t >= warmup_ns} - mine)
+            detail = f"after warm-up: {len(mine)} here, dropped {missing}, missed here {extra}"
+            dropped_total += missing
+        else:
+            detail = f"after warm-up: {counter.late[topic]} here / {bag_late[topic]} in the bag (unstamped)"
         sent = f" (sent {counter.commands_sent})" if topic == "/mpc3/motor/command" else ""
-        rec = recorded.get(topic, 0)
-        dropped_total += max(got - rec, 0)
-        print(f"  {topic:34s} {got:8d} / {rec:8d}  dropped {got - rec:+d}{sent}")
+        print(f"  {topic:32s} {got:8d} / {rec:8d}{sent}; {detail}")
+    first_clock = min(bag_stamps["/clock"]) * 1e-9 if bag_stamps["/clock"] else float("nan")
+    print(f"first /clock in the bag: t = {first_clock:.4f} s (the sim's first step is t = 0)")
     print(f"bag: {bag} ({sum(recorded.values())} messages, "
-          f"{sum(f.stat().st_size for f in bag.iterdir()) / 2**20:.0f} MiB); dropped in all: {dropped_total}")
+          f"{sum(f.stat().st_size for f in bag.iterdir()) / 2**20:.0f} MiB); dropped after warm-up: {dropped_total}")
     return 0
 
 

@@ -36,13 +36,16 @@ robot:
       sprocket_mass: 0.01
       sprocket_inertia: 1.0e-3
       friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
-      # A track is stiff along its length but its links slide across the sprocket teeth and guide rollers:
-      # the sideways friction it can transmit is a fraction of the along-track one (see docs/sim_physics.md).
+      # Friction across the track (along the roller axle) = 0.3 x along: 1.0 and 0.6 let the robot roll about
+      # its axis in the bends (docs/sim_physics.md); the rigid row (roller_yaw: null) needed 0.1.
       lateral_friction_ratio: 0.3
+      # Caster rollers: a real track bends sideways (lateral link play / belt bending) to follow the curved path
+      # the wall turns under it in a bend (front and rear rollers up to +-11 deg in the paper's bends). The front
+      # and rear rollers yaw about the radial axis, coupled front = -rear; the middle one sits at the tilt pivot.
       roller_yaw:
-        stiffness: 0.05      # N m/rad
-        damping: 0.005       # N m s/rad
-        limit_deg: 15.0
-        trail: 0.010         # m
+        stiffness: 0.05      # N m/rad per roller: the belt's lateral bending, soft (1 N sideways at 11 deg)
+        damping: 0.005       # N m s/rad: about 0.3 of critical on the roller's 2.5e-4 kg m^2
+        limit_deg: 15.0      # above the 11 deg the bends need
+        trail: 0.010         # m, pivot ahead of the roller centre: the sideways force steers the roller
         fork_mass: 0.01      # kg
   wall_friction: 1.0         # steel pipe wall outside the network's friction patches

@@ -352,3 +352,37 @@ def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_
         mon.stop(signal.SIGTERM)
     print(f"sim SIGTERM while stepping: (exit code, traceback) {codes}")
     assert codes == [(0, False)] * 5
+
+
+BAG_MISSES_THE_START = (
+    "the bag misses the first control steps: the monitor can subscribe to a topic only after it has discovered "
+    "its publisher (monitor_node._discover, every discovery_period = 0.5 s wall), while the lockstep sim starts "
+    "stepping as soon as the differential is matched, so /clock, /joint_states, ... of the first ~0.1-0.5 s of sim "
+    "time are often never recorded (bench_soak: first /clock in the bag at t = 0.38 s). Fix (scenario.py "
+    "node_commands/run_scenario): start the sim with start_paused:=true, wait until the monitor's recorder "
+    "status lists `count /clock` and `count /joint_states`, then call /mpc3_sim/resume.")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason=BAG_MISSES_THE_START)
+def test_a_scenario_run_records_from_the_first_step(node_env, tmp_path):
+    """A race, so three short runs: in 5 of 7 runs so far the bag began 11 to 127 control steps late."""
+    from mpc3_monitor.scenario import run_scenario
+    from mpc3_sim.config.scenario import ScenarioConfig
+    from rosbags.rosbag2 import Reader
+
+    scenario = ScenarioConfig.model_validate({
+        "name": "start_gap", "network": "networks/straight.yaml", "drivetrain": "ood3",
+        "motor": {"kind": "constant", "speed": W_IN}, "stop": {"at_end": False, "max_sim_time": 1.0,
+                                                               "max_wall_time": 120.0}})
+    first_steps = []
+    for k in range(3):
+        bag = tmp_path / f"bag{k}"
+        run_scenario(scenario, bag, tmp_path / f"logs{k}", env=node_env, progress=False)
+        with Reader(bag) as reader:
+            clocks = [c for c in reader.connections if c.topic == "/clock"]
+            first = min(int.from_bytes(raw[4:8], "little", signed=True) * 1_000_000_000
+                        + int.from_bytes(raw[8:12], "little") for _, _, raw in reader.messages(connections=clocks))
+        first_steps.append(round(first * 240e-9))
+    print(f"first control step in each bag: {first_steps}")
+    assert first_steps == [0, 0, 0], f"control steps missing at the start of the bags: {first_steps}"

@@ -23,6 +23,8 @@ def test_shipped_robot_has_the_papers_values():
     assert r.module.spring.max_compression == pytest.approx(0.016)
     assert r.module.extended_contact_radius - PIPE_RADIUS == pytest.approx(0.005)  # preload travel
     assert r.mass == pytest.approx(2.2)
+    yaw = r.module.track.roller_yaw
+    assert yaw is not None and math.degrees(yaw.limit) == pytest.approx(15.0)
 
 
 def test_tilt_limit_is_max_compression_over_the_roller_span():
@@ -56,6 +58,8 @@ def _write(tmp_path, mutate):
     (lambda d: d["module"]["track"].update(lateral_friction_ratio=1.5), "robot.module.track.lateral_friction_ratio",
      "less than or equal to 1"),
     (lambda d: d["module"].update(extended_contact_radius=0.09), "robot", "do not fit"),
+    (lambda d: d["module"]["track"]["roller_yaw"].update(limit_deg=60.0), "robot.module.track.roller_yaw.limit_deg",
+     "less than or equal to 45"),
 ])
 def test_bad_values_name_the_key_and_the_reason(tmp_path, mutate, key, reason):
     with pytest.raises(ConfigError) as info:

@@ -23,7 +23,18 @@ def test_joint_names_follow_the_contract():
     names = joint_names(ROBOT)
     assert names[:3] == ("track_a", "track_b", "track_c")
     assert names[3:12] == tuple(f"track_{x}_roller_{k}" for x in "abc" for k in range(3))
-    assert names[12:] == tuple(f"module_{x}_{j}" for x in "abc" for j in ("slide", "tilt"))
+    assert names[12:18] == tuple(f"module_{x}_{j}" for x in "abc" for j in ("slide", "tilt"))
+    # caster joints on the rollers off the tilt pivot (the middle roller runs on the module's own path)
+    assert names[18:] == tuple(f"track_{x}_roller_{k}_yaw" for x in "abc" for k in (0, 2))
+
+
+def test_without_casters_the_rollers_hang_on_the_frame():
+    track = ROBOT.module.track.model_copy(update={"roller_yaw": None})
+    rigid = ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
+    assert len(joint_names(rigid)) == 18
+    root = ET.fromstring(robot_urdf(rigid).split("?>", 1)[1])
+    parents = {j.get("name"): j.find("parent").get("link") for j in root.iter("joint")}
+    assert parents["track_a_roller_0"] == "module_a_frame"
 
 
 def test_urdf_has_every_joint_with_its_type(urdf):
@@ -36,6 +47,17 @@ def test_urdf_has_every_joint_with_its_type(urdf):
         lim = joints[f"module_{x}_tilt"].find("limit")
         assert float(lim.get("upper")) == pytest.approx(math.atan2(0.016, 0.16))
         assert float(joints[f"module_{x}_slide"].find("limit").get("upper")) == pytest.approx(0.016)
+        for k, x_roller in ((0, -0.08), (2, 0.08)):
+            yaw = joints[f"track_{x}_roller_{k}_yaw"]
+            assert yaw.get("type") == "revolute"
+            assert [float(v) for v in yaw.find("axis").get("xyz").split()] == [0.0, 1.0, 0.0]   # radial
+            assert float(yaw.find("limit").get("upper")) == pytest.approx(math.radians(15.0))
+            pivot = float(yaw.find("origin").get("xyz").split()[0])
+            assert pivot == pytest.approx(x_roller + 0.010)               # the pivot leads the roller: a caster
+            spin = joints[f"track_{x}_roller_{k}"]
+            assert spin.find("parent").get("link") == f"track_{x}_roller_{k}_fork"
+            assert pivot + float(spin.find("origin").get("xyz").split()[0]) == pytest.approx(x_roller)
+        assert joints[f"track_{x}_roller_1"].find("parent").get("link") == f"module_{x}_frame"
 
 
 def test_modules_sit_120_degrees_apart_and_slide_toward_the_axis(urdf):

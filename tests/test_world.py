@@ -119,6 +119,33 @@ def test_vertical_climb_track_speeds_and_traction(paper):
             assert c.frame[:, 2] @ radial / np.linalg.norm(radial) < -0.99
 
 
+def test_rollers_stay_geared_through_their_casters_and_the_belt_couples_the_yaws(paper):
+    """The JOINT_GEAR constraints couple each roller's spin (relative to its fork) to the drive joint; the yaw
+    gears keep front = -rear (the belt bends, it never crabs); the yaw springs report their torque."""
+    with SimWorld(ROBOT, paper, 30.0) as w:
+        names = w.joint_names
+        servo = MeanAngleServo()
+        servo.drive(w, 1.0)
+        rates = []
+        servo.drive(w, 0.5, each=lambda world: rates.append(world.joint_state().velocity))
+        mean = np.mean(rates, axis=0)
+        before = w.joint_state()      # the springs of a step act on the state at its start
+        w.step([0.2, 0.2, 0.2])
+        js = w.joint_state()
+        for x in "abc":
+            drive = names.index(f"track_{x}")
+            assert mean[drive] == pytest.approx(TRACK_RATE, rel=0.2)
+            for k in range(3):
+                roller = names.index(f"track_{x}_roller_{k}")
+                assert mean[roller] == pytest.approx(mean[drive], rel=5e-3)   # as without casters
+                assert js.velocity[roller] == pytest.approx(js.velocity[drive], rel=0.03)
+            rear, front = (names.index(f"track_{x}_roller_{k}_yaw") for k in (0, 2))
+            assert js.position[front] == pytest.approx(-js.position[rear], abs=1e-4)
+            y = ROBOT.module.track.roller_yaw
+            assert js.effort[front] == pytest.approx(
+                y.stiffness * before.position[front] + y.damping * before.velocity[front], abs=1e-9)
+
+
 def test_efforts_report_torques_and_spring_forces(paper):
     with SimWorld(ROBOT, paper, 0.0) as w:
         w.step([0.1, 0.2, 0.3], substeps=2)

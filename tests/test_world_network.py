@@ -37,11 +37,29 @@ def test_passes_the_whole_network(mu_deg):
 
 @pytest.mark.parametrize("mu_deg", [
     0.0,
-    pytest.param(30.0, marks=pytest.mark.xfail(reason="elbow B +3.5 %, C -3.4 % off Kim, see docs/sim_physics.md")),
-    pytest.param(60.0, marks=pytest.mark.xfail(reason="elbow outer track +2.5 % off Kim, see docs/sim_physics.md")),
+    pytest.param(30.0, marks=pytest.mark.xfail(
+        reason="the robot rolls 30 -> 33 deg by the U-bend: elbow B +1.84 %, U-bend A +2.07 %, C -2.81 % off Kim at"
+               " the commanded mu (control 240 Hz), see docs/sim_physics.md")),
+    pytest.param(60.0, marks=pytest.mark.xfail(
+        reason="elbow B +2.15 %; the robot rolls 60 -> 67 deg: U-bend A -2.82 %, C +3.24 % off Kim at the commanded"
+               " mu (control 240 Hz), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     res = _run(mu_deg)
     for idx, kind, measured, theory, _ in kim_errors(res, paper_network(), ROBOT.body.length / 2):
+        tol = 0.01 if kind == "straight" else 0.015
+        assert measured == pytest.approx(theory, rel=tol), f"section {idx}"
+
+
+@pytest.mark.parametrize("mu_deg", [
+    0.0,
+    30.0,
+    pytest.param(60.0, marks=pytest.mark.xfail(
+        reason="elbow: A and C split 2-3 % at the measured mu (bistable; A -3.1 % at 120 Hz control), see"
+               " docs/sim_physics.md")),
+])
+def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
+    res = _run(mu_deg)
+    for idx, kind, measured, theory, _ in kim_errors(res, paper_network(), ROBOT.body.length / 2, measured=True):
         tol = 0.01 if kind == "straight" else 0.015
         assert measured == pytest.approx(theory, rel=tol), f"section {idx}"

@@ -41,6 +41,7 @@ class RunResult:
     logs: dict[str, Path] = field(default_factory=dict)
     peak_rss_mib: dict[str, float] = field(default_factory=dict)  # VmHWM of each node just before it was stopped
     stepping_wall_time: float = float("nan")  # s of wall time from the first /clock tick to the stop condition
+    cpu_seconds: dict[str, float] = field(default_factory=dict)  # user + system CPU time of each node
 
     @property
     def real_time_factor(self) -> float:
@@ -210,6 +211,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         wall = time.monotonic() - wall_start
         final_t, final_s = watcher.sim_time, watcher.progress[0]
         peaks = {name: peak_rss_mib(proc.pid) for name, proc in procs.items()}
+        cpu = {name: cpu_seconds(proc.pid) for name, proc in procs.items()}
         stepping = time.monotonic() - first_tick if first_tick is not None else float("nan")
     finally:
         bar.close()
@@ -226,7 +228,19 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         rclpy.shutdown(context=context)
     if errors:
         raise ScenarioFailedError("; ".join(errors))
-    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, stepping)
+    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, stepping,
+                     cpu)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a live process (all its threads), s; NaN if it cannot be read."""
+    import psutil
+
+    try:
+        times = psutil.Process(pid).cpu_times()
+    except psutil.Error:
+        return float("nan")
+    return times.user + times.system
 
 
 def peak_rss_mib(pid: int) -> float:

@@ -171,6 +171,7 @@ class SimWorld:
         self.time = 0.0
         self.step_count = 0
         self._last_torques = np.zeros(3)
+        self._cache: dict[str, tuple[int, object]] = {}   # query -> (step_count, answer): one read per step
         self._apply_springs()
 
     def _load_robot(self) -> None:
@@ -301,19 +302,30 @@ class SimWorld:
         self.close()
 
     # ------------------------------------------------------------------ queries
+    def _cached(self, key: str) -> object | None:
+        hit = self._cache.get(key)
+        return hit[1] if hit is not None and hit[0] == self.step_count else None
+
     def joint_state(self) -> JointSnapshot:
+        """Every joint (read once per physics step; the arrays are read-only)."""
+        hit = self._cached("joints")
+        if hit is not None:
+            return hit  # type: ignore[return-value]
         states = p.getJointStates(self._robot, self._joint_index, physicsClientId=self._client)
         pos = np.array([s[0] for s in states])
         vel = np.array([s[1] for s in states])
         eff = np.zeros(len(states))
         eff[:3] = self._last_torques
         eff[self._spring_slots] = self._spring_efforts
-        return JointSnapshot(self.joint_names, pos, vel, eff)
+        for a in (pos, vel, eff):
+            a.setflags(write=False)
+        snap = JointSnapshot(self.joint_names, pos, vel, eff)
+        self._cache["joints"] = (self.step_count, snap)
+        return snap
 
     def track_speeds(self) -> np.ndarray:
         """m/s, surface speed of each track: drive joint velocity times the sprocket radius."""
-        states = p.getJointStates(self._robot, self._drive, physicsClientId=self._client)
-        return np.array([s[1] for s in states]) * self.robot.module.track.sprocket_radius
+        return self.joint_state().velocity[:3] * self.robot.module.track.sprocket_radius
 
     def body_state(self) -> BodyState:
         c = self._client
@@ -351,13 +363,21 @@ class SimWorld:
         return s, d, i
 
     def progress(self) -> Progress:
+        """Where the body is (projected once per physics step)."""
+        hit = self._cached("progress")
+        if hit is not None:
+            return hit  # type: ignore[return-value]
         pos, orn = p.getBasePositionAndOrientation(self._robot, physicsClientId=self._client)
         s, dist, section = self._project_near(np.asarray(pos))
-        f = self.network.frame_at(s)
+        sec = self.network.sections[section]
+        inside = sec.s_start <= s <= sec.s_start + sec.length
+        f = sec.frame_at_local(s - sec.s_start) if inside else self.network.frame_at(s)
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         y = rot[:, 1]
         mu = math.atan2(float(y @ f.binormal), float(y @ f.normal)) % (2.0 * math.pi)
-        return Progress(s, section, mu, dist, s > self.network.length)
+        pr = Progress(s, section, mu, dist, s > self.network.length)
+        self._cache["progress"] = (self.step_count, pr)
+        return pr
 
     def pipe_mesh(self) -> tuple[np.ndarray, np.ndarray]:
         verts, tris, base = [], [], 0
