@@ -23,14 +23,14 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from paper_run import paper_run  # noqa: E402  (puts src/mpc3_sim and src/mpc3_differential on sys.path)
-
-from mpc3_monitor.scenario import run_scenario, scenario_path  # noqa: E402
-from mpc3_sim.config import load_scenario  # noqa: E402
-from mpc3_sim.world import WorldSettings  # noqa: E402
+from mpc3_monitor.scenario import run_scenario, scenario_path
+from mpc3_sim.config import load_scenario
+from mpc3_sim.world import WorldSettings
+from paper_run import paper_run
 
 REPO = Path(__file__).resolve().parents[1]
 LATENCY = re.compile(r"lockstep round trip: median (?P<median>[0-9.]+) us, p99 (?P<p99>[0-9.]+) us")
+STEPPED = re.compile(r"stepped (?P<sim>[0-9.]+) s of sim time in (?P<wall>[0-9.]+) s of wall time")
 
 
 def sim_settings(scenario) -> WorldSettings:
@@ -59,12 +59,16 @@ def main() -> int:
         bag = Path(tmp) / "bag"
         ros = run_scenario(scenario, bag, Path(tmp) / "logs", env=env, progress=False)
         sim_log = ros.logs["sim"].read_text(errors="replace")
-    stepping_rtf = ros.sim_time / ros.stepping_wall_time
-    print(f"ROS lockstep : {ros.sim_time:7.2f} s sim in {ros.stepping_wall_time:6.2f} s wall stepping = "
-          f"{stepping_rtf:5.2f}x real time ({ros.wall_time:.2f} s wall with start-up: "
-          f"{ros.real_time_factor:.2f}x; stop: {ros.stop_reason})")
-    # Same sim time in both runs up to the stop condition; compare wall time per second of sim time.
-    slowdown = (ros.stepping_wall_time / ros.sim_time) / (pure.wall_time / pure.sim_time)
+    stepped = STEPPED.search(sim_log)
+    if stepped is None:
+        print("the sim log has no 'stepped ... s of sim time' line:\n" + sim_log[-2000:])
+        return 1
+    sim_s, wall_s = float(stepped["sim"]), float(stepped["wall"])
+    stepping_rtf = sim_s / wall_s
+    print(f"ROS lockstep : {sim_s:7.2f} s sim in {wall_s:6.2f} s wall (sim stepping) = {stepping_rtf:5.2f}x real time "
+          f"({ros.wall_time:.2f} s wall with node start-up: {ros.real_time_factor:.2f}x; stop: {ros.stop_reason})")
+    # Compare wall time per second of sim time of the two runs.
+    slowdown = (wall_s / sim_s) / (pure.wall_time / pure.sim_time)
     print(f"ratio        : ROS run is {slowdown:.2f}x slower than pure physics (target <= 2.0); "
           f"ROS real-time factor {stepping_rtf:.2f} (target >= 5.0)")
     match = LATENCY.search(sim_log)
@@ -74,7 +78,7 @@ def main() -> int:
     else:
         print("lockstep round trip: the sim log has no latency line")
     for name, mib in ros.peak_rss_mib.items():
-        print(f"peak RSS {name:12s}: {mib:7.1f} MiB")
+        print(f"node {name:12s}: peak RSS {mib:7.1f} MiB, CPU {ros.cpu_seconds[name]:6.2f} s")
     return 0
 
 

@@ -201,7 +201,7 @@ def test_killed_differential_makes_the_tracks_limp_and_a_restart_resumes_the_run
             probe.clock_advances(50)
             assert probe.driven()
             assert diff2.stop(signal.SIGTERM) == 0
-        sim.stop(signal.SIGTERM)            # its exit code: see test_sim_exits_0_on_sigterm_while_stepping
+        assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
         assert mon.stop(signal.SIGINT) == 0, mon.log()
         assert "Traceback" not in mon.log()
 
@@ -251,7 +251,7 @@ def test_sigkilled_monitor_leaves_a_bag_that_repair_makes_readable_up_to_the_las
         mon.proc.send_signal(signal.SIGKILL)
         assert mon.proc.wait(10) == -signal.SIGKILL
         alive(diff, sim)
-        sim.stop(signal.SIGTERM)            # its exit code: see test_sim_exits_0_on_sigterm_while_stepping
+        assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
         assert diff.stop(signal.SIGTERM) == 0, diff.log()[-3000:]
     assert not (bag / "metadata.yaml").exists()
     argv = ros2_run_command("mpc3_monitor", "repair", extra_args=[str(bag)], env=node_env)
@@ -290,7 +290,7 @@ def test_lockstep_sim_whose_differential_never_answers_steps_limp(node_env, tmp_
             # Rate-limited: at most one timeout warning per 2 s (plus the first).
             warned = [line for line in sim.log().splitlines() if "no torque reply" in line]
             assert len(warned) <= 2 + int(probe.clock_msgs * TORQUE_TIMEOUT / 2.0) + 1, warned
-            sim.stop(signal.SIGINT)         # its exit code: see test_sim_exits_0_on_sigterm_while_stepping
+            assert sim.stop(signal.SIGINT) == 0, sim.log()[-3000:]
     finally:
         probe.close()
 
@@ -305,7 +305,7 @@ def test_replies_with_stamps_nobody_waits_for_are_ignored_and_the_sim_goes_on(no
             probe.clock_advances(10)
             assert probe.limp()                          # the wrong replies were not applied
             wait_for(lambda: "stale torque reply" in sim.log(), 30.0, probe.spin, "the stale-reply warning")
-            sim.stop(signal.SIGTERM)        # its exit code: see test_sim_exits_0_on_sigterm_while_stepping
+            assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
     finally:
         probe.close()
 
@@ -324,19 +324,11 @@ def test_lockstep_sim_without_any_differential_holds_responsively(node_env, tmp_
         share = cpu_share(sim.proc.pid, 3.0, probe)
         print(f"CPU of a holding sim: {share:.1%} of a core")
         assert share < 0.30
-        sim.stop(signal.SIGTERM)            # its exit code: see test_sim_exits_0_on_sigterm_while_stepping
+        assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
 
 
-SIM_SIGTERM_RACE = (
-    "sim_node.py main(): rclpy.init(args=args) keeps rclpy's own SIGINT/SIGTERM handlers, which shut the context "
-    "down at once, in C, while the Python loop may be inside _publish_state(); the next publish raises "
-    "RCLError('Failed to publish: publisher's context is invalid'), which main() does not catch: traceback, "
-    "exit code 1 (seen in about half of the SIGTERMs with the monitor subscribed to every topic). Fix: "
-    "rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO) and Python handlers for SIGINT and "
-    "SIGTERM that set node.stop_requested (as monitor_node.main does), so the loop ends between two steps.")
-
-
-@pytest.mark.xfail(strict=True, reason=SIM_SIGTERM_RACE)
+# Regression test: SIGTERM used to hit the loop inside a publish after rclpy's own handler had shut the context
+# down (RCLError, traceback, exit code 1 in about half of the stops); fixed by the sim's own signal handlers.
 def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_env, tmp_path, probe):
     bag = tmp_path / "bag"
     codes = []

@@ -27,4 +27,5 @@ mpc3_differential:
     design_orientation_deg: 0.0       # predefined: bend speeds computed for this orientation
     network_config: networks/paper.yaml
     command_timeout: 2.0              # s (wall clock) without a command -> hold zero speed; 0 = never
-    state_publish_divider: 1          # publish /mpc3/motor/state and gear_speeds every Nth step
+    executor: events                  # events (C++ EventsExecutor) | single_threaded
+    state_publish_divider: 2          # publish /mpc3/motor/state and gear_speeds every Nth step

@@ -8,7 +8,7 @@ mpc3_sim:
     orientation_deg: 0.0                  # deg, [0, 360): track A's angle about the axis from the start normal
     mode: lockstep                        # lockstep | realtime (read-only at run time)
     physics_rate_hz: 240.0                # Hz, physics step 1/rate (read-only at run time)
-    control_rate_hz: 240.0                # Hz, /clock + /joint_states + torque replies; divides physics_rate_hz
+    control_rate_hz: 120.0                # Hz, /clock + /joint_states + torque replies; divides physics_rate_hz
     solver_iterations: 50                 # PyBullet solver iterations (read-only at run time)
     real_time_factor: 1.0                 # realtime mode: sim s per wall s (changeable)
     torque_timeout: 0.25                  # s wall: lockstep wait per step / realtime torque age, then limp
@@ -17,3 +17,4 @@ mpc3_sim:
     max_track_torque: 5.0                 # N m, commanded torques clamped to +-this (changeable)
     stop_at_end: false                    # exit 0 once the body has left the far end
     start_paused: false                   # start paused; ~/resume runs
+    executor: events                      # events (C++ EventsExecutor) | single_threaded (read-only at run time)

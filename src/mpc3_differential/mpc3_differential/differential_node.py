@@ -15,10 +15,11 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from mpc3_sim.executors import make_executor
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -280,7 +281,7 @@ def main(args: list[str] | None = None) -> int:
         except StartupError as exc:
             rclpy.logging.get_logger("mpc3_differential").error(str(exc))
             return 2
-        executor = SingleThreadedExecutor()
+        executor = make_executor(str(node.values["executor"]), node.context)
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mpc3_sim.executors import EXECUTORS
+
 from .drivetrains import DRIVETRAINS, DrivetrainParams
 from .motor import DEFAULT_KI, DEFAULT_KP, DEFAULT_MAX_ACCELERATION, DEFAULT_MAX_SPEED, DEFAULT_TORQUE_LIMIT
 
@@ -71,6 +73,8 @@ SPECS: tuple[ParamSpec, ...] = (
               "predefined: pipe network config (absolute, or relative to the cwd or the config dir)"),
     ParamSpec("command_timeout", 2.0, "wall-clock s without a command before the motor holds zero speed "
               "(0: never)", 0.0, 1e6, runtime=True),
+    ParamSpec("executor", "events", "rclpy executor: events (C++ EventsExecutor, less overhead) or "
+              "single_threaded", choices=EXECUTORS),
     ParamSpec("state_publish_divider", 1, "publish motor state and gear speeds every Nth step, -", 1, 100000,
               runtime=True),
 )

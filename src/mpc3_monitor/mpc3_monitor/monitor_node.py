@@ -24,9 +24,10 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
+from mpc3_sim.executors import make_executor
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
@@ -424,18 +425,6 @@ def _text(value: object) -> str:
     return "" if value is None else str(value)
 
 
-def make_executor(node: MonitorNode) -> Any:
-    """rclpy's experimental C++ EventsExecutor (less overhead per message) or the SingleThreadedExecutor."""
-    if node.params.executor == "events":
-        from rclpy.experimental import EventsExecutor
-
-        executor = EventsExecutor(context=node.context)
-    else:
-        executor = SingleThreadedExecutor(context=node.context)
-    executor.add_node(node)
-    return executor
-
-
 def drain(node: MonitorNode, executor: Any, timeout: float) -> None:
     """Record what is still queued: spin until two waits in a row bring nothing, at most `timeout` s."""
     deadline = time.monotonic() + timeout
@@ -468,7 +457,8 @@ def main(args: list[str] | None = None) -> int:
             rclpy.logging.get_logger("mpc3_monitor").error(
                 lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
             return 2
-        executor = make_executor(node)
+        executor = make_executor(node.params.executor, node.context)
+        executor.add_node(node)
         while not stop["requested"] and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         if rclpy.ok():

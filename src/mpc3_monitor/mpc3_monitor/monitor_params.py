@@ -10,10 +10,10 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from mpc3_sim.executors import EXECUTORS
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
 STORAGES = ("mcap", "sqlite3")
-EXECUTORS = ("events", "single_threaded")
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,6 @@ class RunResult:
     final_s: float
     logs: dict[str, Path] = field(default_factory=dict)
     peak_rss_mib: dict[str, float] = field(default_factory=dict)  # VmHWM of each node just before it was stopped
-    stepping_wall_time: float = float("nan")  # s of wall time from the first /clock tick to the stop condition
     cpu_seconds: dict[str, float] = field(default_factory=dict)  # user + system CPU time of each node
 
     @property
@@ -102,6 +101,7 @@ class _Watcher:
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # only the newest state matters
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.command_pub = self.node.create_publisher(Float64, "/mpc3/motor/command", reliable)
@@ -109,8 +109,8 @@ class _Watcher:
         self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
         self.finished = False
         self._float64 = Float64
-        self.node.create_subscription(Clock, "/clock", self._on_clock, reliable)
-        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, reliable)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, latest)
+        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, latest)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
 
     def _on_clock(self, msg) -> None:
@@ -125,8 +125,12 @@ class _Watcher:
     def publish_command(self, speed: float) -> None:
         self.command_pub.publish(self._float64(data=float(speed)))
 
-    def spin_once(self, timeout: float) -> None:
+    def spin_once(self, timeout: float, max_callbacks: int = 100) -> None:
+        """Wait up to `timeout` for work, then serve everything that is ready: one callback per call would let
+        the fast /clock starve /mpc3/progress."""
         self.executor.spin_once(timeout_sec=timeout)
+        for _ in range(max_callbacks):
+            self.executor.spin_once(timeout_sec=0.0)
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -175,7 +179,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             procs[name] = start(commands[name], env, logs[name])
         last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
-        first_tick: float | None = None
+        next_refresh = 0.0
         while True:
             now = time.monotonic()
             if now >= next_command:
@@ -188,12 +192,12 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                         f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n"
                         + _tail(logs[name]))
             t, s = watcher.sim_time, watcher.progress[0]
-            if first_tick is None and t > 0.0:
-                first_tick = time.monotonic()
             section = int(watcher.progress[1]) if len(watcher.progress) > 1 else 0
-            bar.n = round(min(max(s, 0.0), network.length), 3)
-            bar.set_postfix_str(f"t={t:6.2f} s section {section}", refresh=False)
-            bar.refresh()
+            if now >= next_refresh:
+                next_refresh = now + 0.1
+                bar.n = round(min(max(s, 0.0), network.length), 3)
+                bar.set_postfix_str(f"t={t:6.2f} s section {section}", refresh=False)
+                bar.refresh()
             if scenario.stop.at_end and watcher.finished:
                 stop_reason = "robot left the far end"
                 break
@@ -212,7 +216,6 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         final_t, final_s = watcher.sim_time, watcher.progress[0]
         peaks = {name: peak_rss_mib(proc.pid) for name, proc in procs.items()}
         cpu = {name: cpu_seconds(proc.pid) for name, proc in procs.items()}
-        stepping = time.monotonic() - first_tick if first_tick is not None else float("nan")
     finally:
         bar.close()
         errors = []
@@ -228,8 +231,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         rclpy.shutdown(context=context)
     if errors:
         raise ScenarioFailedError("; ".join(errors))
-    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, stepping,
-                     cpu)
+    return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, cpu)
 
 
 def cpu_seconds(pid: int) -> float:

@@ -19,7 +19,7 @@ import rclpy
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from . import sim_messages as sm
+from .executors import make_executor
 from .lockstep import (
     TRACK_NAMES,
     Decimator,
@@ -103,6 +104,7 @@ class SimNode(Node):
         self.published_ns: int | None = None  # stamp of the state published and awaiting its step
         self.inbox = ReplyInbox()
         self.round_trips = RoundTripStats()
+        self.armed_at: float | None = None
         self.joints_published_at = 0.0
         self.latest = LatestTorques()
         self.pacer = RealtimePacer(self.params.real_time_factor)
@@ -116,7 +118,7 @@ class SimNode(Node):
 
         self._make_interfaces(robot)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.executor_ = SingleThreadedExecutor(context=self.context)
+        self.executor_ = make_executor(self.params.executor, self.context)
         self.executor_.add_node(self)
         self.get_logger().info(
             f"{self.params.mode} mode, physics {self.params.physics_rate_hz:g} Hz, control "
@@ -380,6 +382,7 @@ class SimNode(Node):
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
             self.armed = True
+            self.armed_at = time.monotonic()
             self.get_logger().info("torque publisher matched: stepping in lockstep")
         return self.armed
 
@@ -430,6 +433,10 @@ class SimNode(Node):
     def close(self) -> None:
         if len(self.round_trips):
             self.get_logger().info(self.round_trips.summary())
+        if self.armed_at is not None:
+            wall = time.monotonic() - self.armed_at
+            self.get_logger().info(f"stepped {self._sim_time():.3f} s of sim time in {wall:.3f} s of wall time "
+                                   f"since the differential matched ({self._sim_time() / wall:.2f}x real time)")
         self.executor_.remove_node(self)
         self.executor_.shutdown(timeout_sec=1.0)
         self.world.close()

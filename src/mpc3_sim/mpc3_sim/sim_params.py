@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
+from .executors import EXECUTORS
 from .lockstep import substeps_per_control
 
 MODES = ("lockstep", "realtime")
@@ -68,6 +69,8 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("solver_iterations", 50, "PyBullet constraint solver iterations per physics step.", 1, 1000),
     ParamSpec("real_time_factor", 1.0, "realtime mode: sim seconds per wall second.", 0.01, 100.0,
               dynamic=True),
+    ParamSpec("executor", "events", "rclpy executor: events (C++ EventsExecutor, less overhead per step) or "
+              "single_threaded (read-only at run time)", choices=EXECUTORS),
     ParamSpec("torque_timeout", 0.25,
               "Wall-clock seconds: lockstep waits this long for a step's torque reply before stepping limp; "
               "realtime holds torques this long before going limp.", 0.001, 60.0, dynamic=True, unit="s"),
@@ -155,6 +158,7 @@ class SimParams:
     max_track_torque: float
     stop_at_end: bool
     start_paused: bool
+    executor: str
 
     @property
     def substeps(self) -> int:
