@@ -161,7 +161,7 @@ def main() -> int:
     import psutil
     import rclpy
     from mpc3_monitor.ros2run import start, workspace_env
-    from mpc3_monitor.scenario import node_commands
+    from mpc3_monitor.scenario import node_commands, wait_until_recorded
     from mpc3_sim.config.scenario import profile_speed
 
     env = workspace_env(args.install) if args.install else dict(os.environ)
@@ -180,6 +180,8 @@ def main() -> int:
     counter.warmup = args.warmup
     procs = {name: start(commands[name], env, args.out / f"{name}.log") for name in ("monitor", "differential",
                                                                                      "sim")}
+    wait_until_recorded(counter.node, counter.spin, procs,
+                        {name: args.out / f"{name}.log" for name in procs}, timeout=120.0)
     ps = {name: psutil.Process(p.pid) for name, p in procs.items()}
     samples: dict[str, list[tuple[float, float]]] = {name: [] for name in procs}
     total = args.sim_minutes * 60.0

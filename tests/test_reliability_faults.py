@@ -346,19 +346,11 @@ def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_
     assert codes == [(0, False)] * 5
 
 
-BAG_MISSES_THE_START = (
-    "the bag misses the first control steps: the monitor can subscribe to a topic only after it has discovered "
-    "its publisher (monitor_node._discover, every discovery_period = 0.5 s wall), while the lockstep sim starts "
-    "stepping as soon as the differential is matched, so /clock, /joint_states, ... of the first ~0.1-0.5 s of sim "
-    "time are often never recorded (bench_soak: first /clock in the bag at t = 0.38 s). Fix (scenario.py "
-    "node_commands/run_scenario): start the sim with start_paused:=true, wait until the monitor's recorder "
-    "status lists `count /clock` and `count /joint_states`, then call /mpc3_sim/resume.")
-
-
+# Regression test: the recorder used to miss the first 11-127 control steps (it discovers topics every 0.5 s);
+# the runner now starts the sim paused and resumes it once the recorder subscribes.
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=BAG_MISSES_THE_START)
 def test_a_scenario_run_records_from_the_first_step(node_env, tmp_path):
-    """A race, so three short runs: in 5 of 7 runs so far the bag began 11 to 127 control steps late."""
+    """A race, so three short runs: before the fix the bag began 11 to 127 control steps late in 5 of 7 runs."""
     from mpc3_monitor.scenario import run_scenario
     from mpc3_sim.config.scenario import ScenarioConfig
     from rosbags.rosbag2 import Reader

@@ -29,10 +29,6 @@ NODES = {
 }
 SHIPPED = {"differential": PARAMS / "differential.yaml", "monitor": PARAMS / "monitor.yaml"}
 
-MONITOR_DRIVETRAIN_BUG = ("mpc3_monitor's `drivetrain` parameter (monitor_params.py, ParamSpec('drivetrain', ...)) "
-                          "accepts any string, so an unknown drivetrain name is written into the bag's custom data "
-                          "instead of being refused; it needs choices=('ood3', 'rigid', 'mrinspect', 'predefined')")
-
 
 def start(node: str, env, tmp_path: Path, params_file: Path | None = None, **parameters) -> NodeProcess:
     """The node with its shipped params file, or with `params_file` instead of it, and `-p` overrides."""
@@ -92,10 +88,8 @@ START_CASES = [
     ("monitor", "-p", "metrics_rate_hz", "fast", "[0.1, 1000] Hz"),
     ("monitor", "file", "peer_timeout", -1.0, "[0.05, 3600] s"),
     ("monitor", "file", "slip_warn_threshold", ".inf", "[0, 2]"),
-    pytest.param("monitor", "-p", "drivetrain", "tank", "ood3", marks=pytest.mark.xfail(
-        strict=True, reason=MONITOR_DRIVETRAIN_BUG)),
-    pytest.param("monitor", "file", "drivetrain", "tank", "ood3", marks=pytest.mark.xfail(
-        strict=True, reason=MONITOR_DRIVETRAIN_BUG)),
+    ("monitor", "-p", "drivetrain", "tank", "ood3"),
+    ("monitor", "file", "drivetrain", "tank", "ood3"),
 ]
 
 

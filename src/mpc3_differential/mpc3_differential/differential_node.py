@@ -31,6 +31,8 @@ from .params import SPEC, SPECS, ParamSpec, check, drivetrain_params
 
 WARN_PERIOD = 5.0  # s between repeats of one kind of warning
 RELIABLE_10 = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+# Deep writer history on the streams the recorder must not miss (see mpc3_sim's STREAM_QOS).
+STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
 
 
 class StartupError(Exception):
@@ -84,9 +86,9 @@ class DifferentialNode(Node):
         self._divider = int(self.values["state_publish_divider"])
         self._timeout = float(self.values["command_timeout"])
 
-        self._torque_pub = self.create_publisher(JointState, "/mpc3/track_torque_command", RELIABLE_10)
-        self._motor_pub = self.create_publisher(JointState, "/mpc3/motor/state", RELIABLE_10)
-        self._gear_pub = self.create_publisher(JointState, "/mpc3/differential/gear_speeds", RELIABLE_10)
+        self._torque_pub = self.create_publisher(JointState, "/mpc3/track_torque_command", STREAM_QOS)
+        self._motor_pub = self.create_publisher(JointState, "/mpc3/motor/state", STREAM_QOS)
+        self._gear_pub = self.create_publisher(JointState, "/mpc3/differential/gear_speeds", STREAM_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE_10)
         self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE_10)
         self.create_subscription(Float64, "/mpc3/motor/command", self._on_command, RELIABLE_10)

@@ -10,6 +10,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from mpc3_differential.drivetrains import DRIVETRAINS
 from mpc3_sim.executors import EXECUTORS
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
@@ -97,7 +98,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("robot_config", "robot.yaml", "Robot config the run used (custom data mpc3.robot_config)."),
     ParamSpec("orientation_deg", 0.0, "Insertion orientation mu of the run (deg, custom data).", 0.0, 360.0,
               unit="deg"),
-    ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain)."),
+    ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain).", choices=DRIVETRAINS),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
 

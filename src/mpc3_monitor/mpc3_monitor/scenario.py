@@ -60,6 +60,8 @@ def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> d
         "orientation_deg": scenario.orientation_deg, "mode": scenario.sim.mode,
         "physics_rate_hz": scenario.sim.physics_rate_hz, "control_rate_hz": scenario.sim.control_rate_hz,
         "real_time_factor": scenario.sim.real_time_factor, "stop_at_end": False,
+        # The runner resumes the sim once the recorder subscribes to its topics, so the bag has the first step.
+        "start_paused": True,
     }
     differential = {
         "drivetrain": scenario.drivetrain, "network_config": network,
@@ -85,6 +87,11 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
     while path.exists():
         path, n = Path(f"{base}_{n}"), n + 1
     return path
+
+
+# Topics the recorder must have subscribed before the sim takes its first step.
+RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
+                  "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
 
 
 class _Watcher:
@@ -137,6 +144,51 @@ class _Watcher:
         self.node.destroy_node()
 
 
+def _check_alive(procs: dict, logs: dict[str, Path]) -> None:
+    for name, proc in procs.items():
+        if proc.poll() is not None:
+            raise ScenarioFailedError(
+                f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n" + _tail(logs[name]))
+
+
+def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST) -> bool:
+    """True once the monitor (the recorder) subscribes to every one of `topics`."""
+    return all(any(info.node_name == "mpc3_monitor" for info in node.get_subscriptions_info_by_topic(t))
+               for t in topics)
+
+
+def resume_sim(node, spin, timeout: float) -> None:
+    """Call /mpc3_sim/resume (std_srvs/Trigger) from `node`, serving callbacks with `spin(seconds)`."""
+    from std_srvs.srv import Trigger
+
+    client = node.create_client(Trigger, "/mpc3_sim/resume")
+    try:
+        deadline = time.monotonic() + timeout
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                raise ScenarioFailedError(f"the sim's /mpc3_sim/resume service did not appear in {timeout} s")
+            spin(0.05)
+        future = client.call_async(Trigger.Request())
+        while not future.done():
+            if time.monotonic() > deadline:
+                raise ScenarioFailedError(f"/mpc3_sim/resume did not answer in {timeout} s")
+            spin(0.05)
+    finally:
+        node.destroy_client(client)
+
+
+def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float) -> None:
+    """Hold the sim (started paused) until the recorder subscribes to its topics, then resume it: the bag then
+    starts at the first step. Raises ScenarioFailedError if a node dies or it takes longer than `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while not recorder_ready(node):
+        _check_alive(procs, logs)
+        if time.monotonic() > deadline:
+            raise ScenarioFailedError(f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)} in {timeout} s")
+        spin(0.05)
+    resume_sim(node, spin, timeout=30.0)
+
+
 def _stop_process(proc, name: str, timeout: float = 30.0) -> int:
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
@@ -177,6 +229,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     try:
         for name in ("monitor", "differential", "sim"):
             procs[name] = start(commands[name], env, logs[name])
+        wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, scenario.stop.max_wall_time)
         last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
         next_refresh = 0.0
@@ -186,11 +239,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 watcher.publish_command(profile_speed(scenario.motor, watcher.sim_time))
                 next_command = now + 1.0 / command_rate_hz
             watcher.spin_once(0.02)
-            for name, proc in procs.items():
-                if proc.poll() is not None:
-                    raise ScenarioFailedError(
-                        f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n"
-                        + _tail(logs[name]))
+            _check_alive(procs, logs)
             t, s = watcher.sim_time, watcher.progress[0]
             section = int(watcher.progress[1]) if len(watcher.progress) > 1 else 0
             if now >= next_refresh:

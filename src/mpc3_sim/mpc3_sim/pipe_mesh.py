@@ -66,14 +66,30 @@ def _quad_friction(network: PipeNetwork, s_values: np.ndarray, facets: int) -> l
     return out
 
 
-def _triangles(quads: list[tuple[int, int]], facets: int) -> np.ndarray:
-    """Two triangles per quad (j, k), wound so that their normals point toward the axis."""
+DIAGONALS = ("checkerboard", "uniform")
+
+
+def _triangles(quads: list[tuple[int, int]], facets: int, diagonals: str = "checkerboard") -> np.ndarray:
+    """Two triangles per quad (j, k), wound so that their normals point toward the axis.
+
+    A twisted quad (every quad of a bend that is not on its plane) is two flat triangles with a crease along
+    the diagonal. "uniform" splits every quad along the same diagonal: its mirror image across the bend plane
+    (vertex k -> -k) has every crease leaning the other way, so the wall has a handedness. "checkerboard"
+    alternates the diagonal with the parity of j + k; the mirror of quad (j, k) is quad (j, -k - 1), of the
+    other parity, so with an even `facets` (a vertex row on the bend plane) the mesh is its own mirror image.
+    """
+    if diagonals not in DIAGONALS:
+        raise ValueError(f"diagonals must be one of {DIAGONALS}, got {diagonals!r}")
     tris = []
     for j, k in quads:
         k1 = (k + 1) % facets
         a, b, c, d = j * facets + k, j * facets + k1, (j + 1) * facets + k, (j + 1) * facets + k1
-        tris.append((a, c, b))
-        tris.append((b, c, d))
+        if diagonals == "uniform" or (j + k) % 2 == 0:
+            tris.append((a, c, b))      # crease b-c
+            tris.append((b, c, d))
+        else:
+            tris.append((a, d, b))      # crease a-d
+            tris.append((a, c, d))
     return np.array(tris, dtype=np.int64).reshape(-1, 3)
 
 
@@ -83,7 +99,7 @@ def _compact(vertices: np.ndarray, tris: np.ndarray) -> tuple[np.ndarray, np.nda
 
 
 def wall_meshes(network: PipeNetwork, facets: int = 48, max_step: float = 0.02,
-                max_bend_angle: float = math.radians(2.0)) -> list[WallMesh]:
+                max_bend_angle: float = math.radians(2.0), diagonals: str = "checkerboard") -> list[WallMesh]:
     """The wall split by friction: the default wall first (friction None), then one mesh per patch friction."""
     if facets < 8:
         raise ValueError("facets must be >= 8")
@@ -97,15 +113,16 @@ def wall_meshes(network: PipeNetwork, facets: int = 48, max_step: float = 0.02,
     for mu, quads in groups.items():
         if not quads:
             continue
-        v, t = _compact(verts, _triangles(quads, facets))
+        v, t = _compact(verts, _triangles(quads, facets, diagonals))
         out.append(WallMesh(v, t, mu))
     return out
 
 
 def wall_mesh(network: PipeNetwork, facets: int = 48, max_step: float = 0.02,
-              max_bend_angle: float = math.radians(2.0)) -> tuple[np.ndarray, np.ndarray]:
+              max_bend_angle: float = math.radians(2.0), diagonals: str = "checkerboard"
+              ) -> tuple[np.ndarray, np.ndarray]:
     """The whole inner wall as one mesh: vertices (N, 3), triangles (M, 3)."""
     s_values = ring_arc_lengths(network, max_step, max_bend_angle)
     verts = ring_vertices(network, s_values, facets).reshape(-1, 3)
     quads = [(j, k) for j in range(len(s_values) - 1) for k in range(facets)]
-    return verts, _triangles(quads, facets)
+    return verts, _triangles(quads, facets, diagonals)

@@ -45,7 +45,9 @@ from .lockstep import (
 from .markers import RobotMarkers, pipe_markers
 from .sim_params import SPECS, SimParams, check_value, descriptor, validate
 
-STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
+# Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
+# resent (reliable) instead of finding it overwritten; 1000 steps is 8 s of sim at 120 Hz.
+STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
                         durability=DurabilityPolicy.VOLATILE)
 LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)

@@ -20,7 +20,7 @@ from . import contacts as contact_math
 from .config.robot import RobotConfig
 from .geometry import PipeNetwork
 from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
-from .pipe_mesh import wall_meshes
+from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, robot_urdf, roller_offsets, yawed_rollers
 
 
@@ -32,6 +32,7 @@ class WorldSettings:
     wall_facets: int = 48              # polygon sides of the wall mesh
     wall_ring_step: float = 0.02       # m, ring spacing in straights (and the upper bound in bends)
     wall_ring_bend_deg: float = 2.0    # deg of bend between rings
+    wall_diagonals: str = "checkerboard"   # quad split of the wall mesh (pipe_mesh.DIAGONALS)
     gear_max_force: float = 1000.0     # N m, strength of the roller gear constraints
     gear_erp: float = 0.2              # position correction of the gear constraints
     contact_threshold: float = 1e-4    # m, contact points farther apart than this are speculative and ignored
@@ -47,6 +48,7 @@ class WorldSettings:
             ("gear_max_force", self.gear_max_force > 0.0, "> 0"),
             ("gear_erp", 0.0 <= self.gear_erp <= 1.0, "in [0, 1]"),
             ("contact_threshold", self.contact_threshold >= 0.0, ">= 0"),
+            ("wall_diagonals", self.wall_diagonals in DIAGONALS, f"one of {DIAGONALS}"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -143,7 +145,7 @@ class SimWorld:
         self.joint_names: tuple[str, ...] = joint_names(robot)
         self._client = p.connect(p.DIRECT)
         self._meshes = wall_meshes(network, settings.wall_facets, settings.wall_ring_step,
-                                   math.radians(settings.wall_ring_bend_deg))
+                                   math.radians(settings.wall_ring_bend_deg), settings.wall_diagonals)
         self._last_torques = np.zeros(3)
         nyaw = 3 * len(yawed_rollers(robot))
         self._spring_efforts = np.zeros(6 + nyaw)
