@@ -80,3 +80,30 @@ def test_friction_patch_is_a_separate_mesh_on_its_strip():
         angle = math.degrees(math.atan2(d @ f.binormal, d @ f.normal))
         assert proj.section_index in (1, 3)
         assert -40.0 - 1e-6 <= angle <= 40.0 + 1e-6
+
+
+def _mirrored_triangles(verts_per_ring: int, tris: np.ndarray) -> set[frozenset[int]]:
+    """The triangles reflected across the plane of the rings' vertex 0 (vertex k -> -k, same ring)."""
+    ring, k = np.divmod(tris, verts_per_ring)
+    return {frozenset(t) for t in (ring * verts_per_ring + (-k) % verts_per_ring).tolist()}
+
+
+@pytest.mark.parametrize("diagonals, symmetric", [("checkerboard", True), ("uniform", False)])
+def test_checkerboard_wall_is_its_own_mirror_image_across_the_bend_plane(paper, diagonals, symmetric):
+    # the paper's bends lie in the n-t plane, which holds vertex 0 (and 24) of every ring
+    _verts, tris = wall_mesh(paper, facets=48, diagonals=diagonals)
+    same = {frozenset(t) for t in tris.tolist()}
+    assert (_mirrored_triangles(48, tris) == same) is symmetric
+
+
+def test_both_splits_cover_the_same_quads_with_normals_to_the_axis(paper):
+    for diagonals in ("checkerboard", "uniform"):
+        verts, tris = wall_mesh(paper, facets=16, diagonals=diagonals)
+        a, b, c = verts[tris[:, 0]], verts[tris[:, 1]], verts[tris[:, 2]]
+        normals = np.cross(b - a, c - a)
+        centres = (a + b + c) / 3.0
+        to_axis = np.array([paper.frame_at(paper.project(q).s).position - q for q in centres[::7]])
+        assert np.all(np.einsum("ij,ij->i", normals[::7], to_axis) > 0.0)
+        assert len(tris) == 2 * 16 * (len(ring_arc_lengths(paper)) - 1)
+    with pytest.raises(ValueError):
+        wall_mesh(paper, diagonals="diagonal")

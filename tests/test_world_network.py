@@ -38,11 +38,12 @@ def test_passes_the_whole_network(mu_deg):
 @pytest.mark.parametrize("mu_deg", [
     0.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 30 -> 33 deg by the U-bend: elbow B +1.84 %, U-bend A +2.07 %, C -2.81 % off Kim at"
-               " the commanded mu (control 240 Hz), see docs/sim_physics.md")),
+        reason="the robot rolls 30 -> 33.4 deg by the U-bend (a real moment: mu = 30 is not mirror-symmetric):"
+               " elbow B +1.85 %, U-bend A +2.05 %, C -2.65 % off Kim at the commanded mu (control 240 Hz),"
+               " see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow B +2.15 %; the robot rolls 60 -> 67 deg: U-bend A -2.82 %, C +3.24 % off Kim at the commanded"
-               " mu (control 240 Hz), see docs/sim_physics.md")),
+        reason="elbow B +2.37 % (sag); the robot rolls 60 -> 64.8 deg: U-bend A +3.20 %, C -2.74 % off Kim at the"
+               " commanded mu (control 240 Hz), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     res = _run(mu_deg)
@@ -55,8 +56,8 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
     0.0,
     30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: A and C split 2-3 % at the measured mu (bistable; A -3.1 % at 120 Hz control), see"
-               " docs/sim_physics.md")),
+        reason="elbow: the body heading breaks the mirror symmetry (A -2.08 %, B +1.60 % at the measured mu,"
+               " control 240 Hz; the sign of the A/C split is the branch), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
     res = _run(mu_deg)

@@ -12,7 +12,7 @@ mpc3_sim:
     solver_iterations: 50                 # PyBullet solver iterations (read-only at run time)
     real_time_factor: 1.0                 # realtime mode: sim s per wall s (changeable)
     torque_timeout: 0.25                  # s wall: lockstep wait per step / realtime torque age, then limp
-    state_publish_rate_hz: 60.0           # Hz sim time: /odom, contacts, /mpc3/progress (read-only at run time)
+    state_publish_rate_hz: 30.0           # Hz sim time: /odom, contacts, /mpc3/progress (read-only at run time)
     marker_rate_hz: 10.0                  # Hz sim time: /mpc3/robot_markers, 0 = off (changeable)
     max_track_torque: 5.0                 # N m, commanded torques clamped to +-this (changeable)
     stop_at_end: false                    # exit 0 once the body has left the far end

@@ -22,7 +22,14 @@ _FRICTION_ON_A = 1.0
 def point_velocity(lin: Sequence[float], ang: Sequence[float], centre: Sequence[float],
                    point: np.ndarray) -> np.ndarray:
     """Velocity of the rigid-body point `point`: v + omega x (point - centre)."""
-    return np.asarray(lin, dtype=float) + np.cross(np.asarray(ang, dtype=float), point - np.asarray(centre))
+    return np.asarray(lin, dtype=float) + cross3(np.asarray(ang, dtype=float), point - np.asarray(centre))
+
+
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b over the last axis of length 3 (broadcasting); np.cross's axis handling costs ~40 us a call."""
+    ax, ay, az = a[..., 0], a[..., 1], a[..., 2]
+    bx, by, bz = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx), axis=-1)
 
 
 def contact_frame(normal: np.ndarray, forward: np.ndarray) -> np.ndarray:
@@ -30,7 +37,7 @@ def contact_frame(normal: np.ndarray, forward: np.ndarray) -> np.ndarray:
     z = normal / np.linalg.norm(normal)
     x = forward - (forward @ z) * z
     x /= np.linalg.norm(x)
-    return np.column_stack((x, np.cross(z, x), z))
+    return np.column_stack((x, cross3(z, x), z))
 
 
 def track_contact(points: Sequence[Sequence[Any]], frame_rot: np.ndarray, frame_state: Sequence[Any],
@@ -39,30 +46,35 @@ def track_contact(points: Sequence[Sequence[Any]], frame_rot: np.ndarray, frame_
 
     `frame_state` / `roller_states` are getLinkStates rows with velocities (index 0 centre of mass, 6 linear
     and 7 angular velocity); `frame_rot` the module frame's rotation (x forward, y radially out, z the axle).
+    Vectorised over the contact points: it runs at the sim's state rate, and per-point numpy calls cost more
+    than the physics step.
     """
     forward, outward = frame_rot[:, 0], frame_rot[:, 1]
     if points:
-        weights = np.array([cp[9] for cp in points])
-        where = np.array([cp[6] for cp in points])
-        normals = np.array([cp[7] for cp in points])
-        force = (weights[:, None] * normals).sum(axis=0)
-        for cp in points:
-            force = force + _FRICTION_ON_A * (cp[10] * np.asarray(cp[11]) + cp[12] * np.asarray(cp[13]))
+        rows = list(zip(*points, strict=True))
+        weights = np.array(rows[9], dtype=float)
+        where = np.array(rows[6], dtype=float)
+        normals = np.array(rows[7], dtype=float)
+        friction = (np.array(rows[10], dtype=float) @ np.array(rows[11], dtype=float)
+                    + np.array(rows[12], dtype=float) @ np.array(rows[13], dtype=float))
+        force = weights @ normals + _FRICTION_ON_A * friction
         w = weights / weights.sum()
-        frame = contact_frame((w[:, None] * normals).sum(axis=0), forward)
-        links = [cp[3] for cp in points]
+        frame = contact_frame(w @ normals, forward)
+        links = rows[3]
     else:
         w = np.full(len(roller_states), 1.0 / len(roller_states))
-        links = list(roller_states)
-        where = np.array([np.asarray(roller_states[j][0]) + roller_radius * outward for j in links])
+        links = tuple(roller_states)
+        centres = np.array([roller_states[j][0] for j in links], dtype=float)
+        where = centres + roller_radius * outward
         force = np.zeros(3)
         frame = contact_frame(-outward, forward)
-    material = np.zeros(3)
-    ground = np.zeros(3)
-    for wi, link, pt in zip(w, links, where, strict=True):
-        rs = roller_states[link]
-        material += wi * point_velocity(rs[6], rs[7], rs[0], pt)
-        ground += wi * point_velocity(frame_state[6], frame_state[7], frame_state[0], pt)
+    states = [roller_states[j] for j in links]
+    lin = np.array([rs[6] for rs in states], dtype=float)
+    ang = np.array([rs[7] for rs in states], dtype=float)
+    centre = np.array([rs[0] for rs in states], dtype=float)
+    material = w @ (lin + cross3(ang, where - centre))
+    ground = w @ (np.asarray(frame_state[6], dtype=float)
+                  + cross3(np.asarray(frame_state[7], dtype=float), where - np.asarray(frame_state[0])))
     fx, fy, fz = frame.T @ force
     vx, vy, _ = frame.T @ material
     return make(
@@ -73,6 +85,6 @@ def track_contact(points: Sequence[Sequence[Any]], frame_rot: np.ndarray, frame_
         slip_velocity_along=float(vx),
         slip_velocity_across=float(vy),
         ground_speed=float(frame[:, 0] @ ground),
-        position=(w[:, None] * where).sum(axis=0),
+        position=w @ where,
         frame=frame,
     )
