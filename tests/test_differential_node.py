@@ -128,6 +128,9 @@ def harness(rclpy_context):
 
 
 def start(node_env, tmp_path, **parameters) -> NodeProcess:
+    """The node with the shipped params file; the motor state and gear speeds on every step (the tests check
+    each reply against them), unless a test says otherwise."""
+    parameters = {"state_publish_divider": 1, **parameters}
     return NodeProcess("mpc3_differential", "differential_node", node_env, tmp_path, params_files=[PARAMS],
                        parameters=parameters)
 

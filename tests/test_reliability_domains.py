@@ -84,6 +84,8 @@ def test_parallel_runs_on_different_domains_do_not_see_each_other(node_env, ros_
                      60.0, spin_both, "each differential on its own domain")
             # Each domain's graph holds exactly one differential: its own.
             assert a.js_pub.get_subscription_count() == 1 and b.js_pub.get_subscription_count() == 1
+            # (node names are discovered separately from endpoints, possibly a little later)
+            wait_for(lambda: "mpc3_differential" in a.node.get_node_names(), 30.0, spin_both, "the node name on A")
             assert [n for n in a.node.get_node_names() if n == "mpc3_differential"] == ["mpc3_differential"]
             # Domain A is stepped 50 times, B never: only A gets answers, and only its own stamps.
             for k in range(1, 51):

@@ -124,7 +124,8 @@ def fake_sim(rclpy_context):
 
 def start(node_env, tmp_path, **parameters) -> NodeProcess:
     return NodeProcess("mpc3_differential", "differential_node", node_env, tmp_path, params_files=[PARAMS],
-                       parameters={"use_sim_time": False, "command_timeout": 0.0, **parameters})
+                       parameters={"use_sim_time": False, "command_timeout": 0.0, "state_publish_divider": 1,
+                                   **parameters})
 
 
 def assert_within_limits(torque, motor, limit: float = TORQUE_LIMIT) -> None:

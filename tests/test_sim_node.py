@@ -108,7 +108,8 @@ def joint(msg, name: str, field: str) -> float:
 
 
 def start_sim(node_env, tmp_path, **parameters) -> NodeProcess:
-    params = {"network_config": HORIZONTAL, **parameters}
+    """The sim with the shipped params file, at the rates these tests count with (control 240 Hz, state 60 Hz)."""
+    params = {"network_config": HORIZONTAL, "control_rate_hz": 240.0, "state_publish_rate_hz": 60.0, **parameters}
     return NodeProcess("mpc3_sim", "sim_node", node_env, tmp_path, params_files=[PARAMS], parameters=params)
 
 
