@@ -1,6 +1,6 @@
 # Parameters of the monitor node (`ros2 run mpc3_monitor monitor_node --ros-args --params-file this`).
 # Units: SI; *_hz in Hz of sim time; *_period, *_interval, *_timeout in wall seconds; stall_time and
-# contact_loss_debounce in sim seconds. See docs/monitor.md.
+# contact_loss_debounce in sim seconds. See README.md, "Monitor node".
 mpc3_monitor:
   ros__parameters:
     use_sim_time: true

@@ -1,4 +1,4 @@
-# Parameters of `ros2 run mpc3_sim sim_node` (node name mpc3_sim). Units SI (REP 103); see docs/sim_node.md.
+# Parameters of `ros2 run mpc3_sim sim_node` (node name mpc3_sim). Units SI (REP 103); see README.md, "The simulator node".
 # The sim is the clock source: it publishes /clock from its step count and never runs on sim time itself.
 mpc3_sim:
   ros__parameters:

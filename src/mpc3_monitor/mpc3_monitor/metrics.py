@@ -3,7 +3,7 @@
 Every function is vectorised: a per-track quantity is an array whose last axis is the track (A, B, C), so one
 control step is shape (3,) and a time series is (N, 3). Units are SI throughout (m, s, m/s, N, J).
 
-Sign conventions (docs/interfaces.md, frame `track_X_contact`: x forward along the track, y across):
+Sign conventions (README.md "The ROS graph", frame `track_X_contact`: x forward along the track, y across):
 - track surface speed v_t = omega * D_s / 2 (what the drivetrain turns the track at),
 - ground speed v_g = contact_velocity.angular.x (how fast the module moves over the wall),
 - slip ratio s = (v_t - v_g) / max(|v_t|, |v_g|, eps): s > 0 slip (spins faster than it moves),

@@ -6,47 +6,15 @@ Pure apart from the rcl_interfaces message types (no rclpy).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 from mpc3_differential.drivetrains import DRIVETRAINS
 from mpc3_sim.executors import EXECUTORS
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from mpc3_sim.param_table import ParamSpec, by_name, check_all
+from rcl_interfaces.msg import ParameterDescriptor
 
 STORAGES = ("mcap", "sqlite3")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    default: object
-    description: str
-    low: float | None = None        # inclusive
-    high: float | None = None       # inclusive
-    choices: tuple[str, ...] = ()
-    dynamic: bool = False           # may change while running
-    unit: str = ""
-    may_be_empty: bool = False
-
-    @property
-    def type(self) -> int:
-        if isinstance(self.default, bool):
-            return ParameterType.PARAMETER_BOOL
-        if isinstance(self.default, int):
-            return ParameterType.PARAMETER_INTEGER
-        if isinstance(self.default, float):
-            return ParameterType.PARAMETER_DOUBLE
-        return ParameterType.PARAMETER_STRING
-
-    def allowed(self) -> str:
-        if self.choices:
-            return "one of " + ", ".join(self.choices)
-        if self.low is not None and self.high is not None:
-            return f"[{self.low:g}, {self.high:g}]" + (f" {self.unit}" if self.unit else "")
-        if self.type == ParameterType.PARAMETER_STRING:
-            return "a string" if self.may_be_empty else "a non-empty string"
-        return "true or false"
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -100,43 +68,17 @@ SPECS: tuple[ParamSpec, ...] = (
               unit="deg"),
     ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain).", choices=DRIVETRAINS),
 )
-SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
+SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    text = spec.description if not spec.choices else f"{spec.description} Allowed: {', '.join(spec.choices)}."
-    d = ParameterDescriptor(name=spec.name, type=spec.type, description=text, read_only=False)
-    d.additional_constraints = (f"allowed: {spec.allowed()}" if spec.dynamic
-                                else "cannot change while the node runs")
-    if spec.low is not None and spec.high is not None:
-        if spec.type == ParameterType.PARAMETER_INTEGER:
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
-                                                         step=0.0)]
-    return d
+    return spec.descriptor()
 
 
 def check_value(name: str, value: object) -> str | None:
-    """None when `value` is allowed for parameter `name`, else the reason (with the allowed range)."""
+    """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
     spec = SPEC_BY_NAME.get(name)
-    if spec is None:
-        return None
-    if spec.choices:
-        return None if value in spec.choices else f"{value!r} is not {spec.allowed()}"
-    if spec.type == ParameterType.PARAMETER_STRING:
-        ok = isinstance(value, str) and (spec.may_be_empty or value.strip())
-        return None if ok else f"{value!r} is not {spec.allowed()}"
-    if spec.type == ParameterType.PARAMETER_BOOL:
-        return None if isinstance(value, bool) else f"{value!r} is not {spec.allowed()}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{value!r} is not a number"
-    v = float(value)
-    if not math.isfinite(v):
-        return f"{value!r} is not finite"
-    if (spec.low is not None and v < spec.low) or (spec.high is not None and v > spec.high):
-        return f"{value!r} is not in {spec.allowed()}"
-    return None
+    return None if spec is None else spec.check(value)
 
 
 @dataclass(frozen=True)
@@ -169,9 +111,8 @@ class MonitorParams:
 
 def validate(values: Mapping[str, object]) -> tuple[MonitorParams | None, list[tuple[str, str]]]:
     """MonitorParams from a complete name -> value mapping, or the (parameter, reason) problems."""
-    problems = [(n, r) for n in SPEC_BY_NAME if (r := check_value(n, values[n])) is not None]
+    problems = check_all(SPEC_BY_NAME, values)
     if problems:
         return None, problems
-    kwargs = {spec.name: float(values[spec.name]) if spec.type == ParameterType.PARAMETER_DOUBLE  # type: ignore
-              else values[spec.name] for spec in SPECS}
+    kwargs = {spec.name: spec.typed(values[spec.name]) for spec in SPECS}
     return MonitorParams(**kwargs), []  # type: ignore[arg-type]

@@ -6,48 +6,16 @@ Pure apart from the rcl_interfaces message types (no rclpy).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 
 from .executors import EXECUTORS
 from .lockstep import substeps_per_control
+from .param_table import ParamSpec, by_name, check_all
 
 MODES = ("lockstep", "realtime")
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    default: object
-    description: str
-    low: float | None = None        # inclusive
-    high: float | None = None       # inclusive unless high_open
-    high_open: bool = False
-    choices: tuple[str, ...] = ()
-    dynamic: bool = False           # may change while running
-    unit: str = ""
-
-    @property
-    def type(self) -> int:
-        if isinstance(self.default, bool):
-            return ParameterType.PARAMETER_BOOL
-        if isinstance(self.default, int):
-            return ParameterType.PARAMETER_INTEGER
-        if isinstance(self.default, float):
-            return ParameterType.PARAMETER_DOUBLE
-        return ParameterType.PARAMETER_STRING
-
-    def allowed(self) -> str:
-        """The allowed values in words, for error messages."""
-        if self.choices:
-            return "one of " + ", ".join(self.choices)
-        if self.low is not None and self.high is not None:
-            close = ")" if self.high_open else "]"
-            return f"[{self.low:g}, {self.high:g}{close}" + (f" {self.unit}" if self.unit else "")
-        return "a non-empty string" if self.type == ParameterType.PARAMETER_STRING else "true or false"
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -84,46 +52,17 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("stop_at_end", False, "Shut down cleanly (exit 0) once the body has left the far end."),
     ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
 )
-SPEC_BY_NAME: dict[str, ParamSpec] = {s.name: s for s in SPECS}
+SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    text = spec.description if not spec.choices else f"{spec.description} Allowed: {', '.join(spec.choices)}."
-    d = ParameterDescriptor(name=spec.name, type=spec.type, description=text, read_only=False)
-    if not spec.dynamic:
-        d.additional_constraints = "cannot change while the node runs"
-    else:
-        d.additional_constraints = f"allowed: {spec.allowed()}"
-    if spec.low is not None and spec.high is not None:
-        if spec.type == ParameterType.PARAMETER_INTEGER:
-            d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=0)]
-        else:
-            d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high),
-                                                         step=0.0)]
-    return d
+    return spec.descriptor()
 
 
 def check_value(name: str, value: object) -> str | None:
-    """None when `value` is allowed for parameter `name`, else the reason (with the allowed range)."""
+    """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
     spec = SPEC_BY_NAME.get(name)
-    if spec is None:
-        return None
-    if spec.choices:
-        return None if value in spec.choices else f"{value!r} is not {spec.allowed()}"
-    if spec.type == ParameterType.PARAMETER_STRING:
-        return None if isinstance(value, str) and value.strip() else f"{value!r} is not {spec.allowed()}"
-    if spec.type == ParameterType.PARAMETER_BOOL:
-        return None if isinstance(value, bool) else f"{value!r} is not {spec.allowed()}"
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return f"{value!r} is not a number"
-    v = float(value)
-    if not math.isfinite(v):
-        return f"{value!r} is not finite"
-    if spec.low is not None and v < spec.low:
-        return f"{value!r} is not in {spec.allowed()}"
-    if spec.high is not None and (v > spec.high or (spec.high_open and v >= spec.high)):
-        return f"{value!r} is not in {spec.allowed()}"
-    return None
+    return None if spec is None else spec.check(value)
 
 
 def check_together(values: Mapping[str, object]) -> list[tuple[str, str]]:
@@ -169,14 +108,11 @@ class SimParams:
 
 def validate(values: Mapping[str, object]) -> tuple[SimParams | None, list[tuple[str, str]]]:
     """SimParams from a complete name -> value mapping, or the (parameter, reason) problems."""
-    problems = [(n, r) for n in SPEC_BY_NAME if (r := check_value(n, values[n])) is not None]
+    problems = check_all(SPEC_BY_NAME, values)
     if problems:
         return None, problems
     problems = check_together(values)
     if problems:
         return None, problems
-    kwargs = {}
-    for spec in SPECS:
-        v = values[spec.name]
-        kwargs[spec.name] = float(v) if spec.type == ParameterType.PARAMETER_DOUBLE else v  # type: ignore[arg-type]
+    kwargs = {spec.name: spec.typed(values[spec.name]) for spec in SPECS}
     return SimParams(**kwargs), []  # type: ignore[arg-type]

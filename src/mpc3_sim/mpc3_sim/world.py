@@ -121,7 +121,7 @@ def insertion_rotation(network: PipeNetwork, s: float, mu: float) -> np.ndarray:
 
 
 class SimWorld:
-    """The robot in the pipe; see docs/interfaces.md and docs/sim_physics.md."""
+    """The robot in the pipe; see README.md ("The ROS graph") and docs/sim_physics.md."""
 
     def __init__(self, robot: RobotConfig, network: PipeNetwork, orientation_deg: float,
                  settings: WorldSettings = WorldSettings(), start_s: float | None = None) -> None:

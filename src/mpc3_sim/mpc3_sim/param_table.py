@@ -1,0 +1,95 @@
+"""A node's parameter table: one ParamSpec per parameter (type from its default, range, choices, unit, whether it
+may change while running), the ParameterDescriptor declared for it, and the check of a value against it.
+
+Shared by the sim and monitor nodes, so every node words a refused value the same way ("... is not in [0, 360)
+deg"). Pure apart from the rcl_interfaces message types (no rclpy).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    default: object
+    description: str
+    low: float | None = None        # inclusive
+    high: float | None = None       # inclusive unless high_open
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    dynamic: bool = False           # may change while running
+    unit: str = ""
+    may_be_empty: bool = False      # strings: "" allowed
+
+    @property
+    def type(self) -> int:
+        if isinstance(self.default, bool):
+            return ParameterType.PARAMETER_BOOL
+        if isinstance(self.default, int):
+            return ParameterType.PARAMETER_INTEGER
+        if isinstance(self.default, float):
+            return ParameterType.PARAMETER_DOUBLE
+        return ParameterType.PARAMETER_STRING
+
+    def allowed(self) -> str:
+        """The allowed values in words, for error messages."""
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        if self.low is not None and self.high is not None:
+            close = ")" if self.high_open else "]"
+            return f"[{self.low:g}, {self.high:g}{close}" + (f" {self.unit}" if self.unit else "")
+        if self.type == ParameterType.PARAMETER_STRING:
+            return "a string" if self.may_be_empty else "a non-empty string"
+        return "true or false"
+
+    def check(self, value: object) -> str | None:
+        """None when `value` is allowed, else the reason (naming the allowed range)."""
+        if self.choices:
+            return None if value in self.choices else f"{value!r} is not {self.allowed()}"
+        if self.type == ParameterType.PARAMETER_STRING:
+            ok = isinstance(value, str) and (self.may_be_empty or value.strip())
+            return None if ok else f"{value!r} is not {self.allowed()}"
+        if self.type == ParameterType.PARAMETER_BOOL:
+            return None if isinstance(value, bool) else f"{value!r} is not {self.allowed()}"
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return f"{value!r} is not a number"
+        v = float(value)
+        if not math.isfinite(v):
+            return f"{value!r} is not finite"
+        if self.low is not None and v < self.low:
+            return f"{value!r} is not in {self.allowed()}"
+        if self.high is not None and (v > self.high or (self.high_open and v >= self.high)):
+            return f"{value!r} is not in {self.allowed()}"
+        return None
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = self.description if not self.choices else f"{self.description} Allowed: {', '.join(self.choices)}."
+        d = ParameterDescriptor(name=self.name, type=self.type, description=text, read_only=False)
+        d.additional_constraints = (f"allowed: {self.allowed()}" if self.dynamic
+                                    else "cannot change while the node runs")
+        if self.low is not None and self.high is not None:
+            if self.type == ParameterType.PARAMETER_INTEGER:
+                d.integer_range = [IntegerRange(from_value=int(self.low), to_value=int(self.high), step=0)]
+            else:
+                d.floating_point_range = [FloatingPointRange(from_value=float(self.low),
+                                                             to_value=float(self.high), step=0.0)]
+        return d
+
+    def typed(self, value: object) -> object:
+        """The value as the node holds it: doubles as float (a YAML `1` arrives as int), the rest unchanged."""
+        return float(value) if self.type == ParameterType.PARAMETER_DOUBLE else value  # type: ignore[arg-type]
+
+
+def by_name(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
+    return {s.name: s for s in specs}
+
+
+def check_all(specs: Mapping[str, ParamSpec], values: Mapping[str, object]) -> list[tuple[str, str]]:
+    """(parameter, reason) for every value its spec refuses."""
+    return [(n, r) for n, spec in specs.items() if (r := spec.check(values[n])) is not None]
