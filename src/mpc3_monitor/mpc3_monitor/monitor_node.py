@@ -39,7 +39,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from . import cdr_fields as cdr
 from . import metrics as m
 from .health import ERROR, OK, STALE, ContactLossWatch, PeerWatch, StallWatch, track_level
-from .monitor_params import SPECS, MonitorParams, check_value, descriptor, validate
+from .monitor_params import SPECS, MonitorParams, check_value, validate
 from .recorder import BagRecorder, RecorderError, default_bag_path, environment_custom_data, package_version
 from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
@@ -172,7 +172,7 @@ class MonitorNode(Node):
         values: dict[str, object] = {}
         for spec in SPECS:
             try:
-                values[spec.name] = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+                values[spec.name] = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
             except Exception as exc:  # rclpy raises InvalidParameterTypeException / ...ValueException
                 raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") \
                     from None

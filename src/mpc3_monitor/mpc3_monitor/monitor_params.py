@@ -11,8 +11,7 @@ from dataclasses import dataclass
 
 from mpc3_differential.drivetrains import DRIVETRAINS
 from mpc3_sim.executors import EXECUTORS
-from mpc3_sim.param_table import ParamSpec, by_name, check_all
-from rcl_interfaces.msg import ParameterDescriptor
+from mpc3_sim.param_table import ParamSpec, by_name, check_all, check_named
 
 STORAGES = ("mcap", "sqlite3")
 
@@ -71,14 +70,8 @@ SPECS: tuple[ParamSpec, ...] = (
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
 
-def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    return spec.descriptor()
-
-
 def check_value(name: str, value: object) -> str | None:
-    """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
-    spec = SPEC_BY_NAME.get(name)
-    return None if spec is None else spec.check(value)
+    return check_named(SPEC_BY_NAME, name, value)
 
 
 @dataclass(frozen=True)

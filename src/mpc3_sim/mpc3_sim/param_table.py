@@ -93,3 +93,9 @@ def by_name(specs: Iterable[ParamSpec]) -> dict[str, ParamSpec]:
 def check_all(specs: Mapping[str, ParamSpec], values: Mapping[str, object]) -> list[tuple[str, str]]:
     """(parameter, reason) for every value its spec refuses."""
     return [(n, r) for n, spec in specs.items() if (r := spec.check(values[n])) is not None]
+
+
+def check_named(specs: Mapping[str, ParamSpec], name: str, value: object) -> str | None:
+    """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
+    spec = specs.get(name)
+    return None if spec is None else spec.check(value)

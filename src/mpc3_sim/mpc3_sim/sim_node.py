@@ -43,7 +43,7 @@ from .lockstep import (
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
-from .sim_params import SPECS, SimParams, check_value, descriptor, validate
+from .sim_params import SPECS, SimParams, check_value, validate
 
 # Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
 # resent (reliable) instead of finding it overwritten; 1000 steps is 8 s of sim at 120 Hz.
@@ -132,7 +132,7 @@ class SimNode(Node):
         values: dict[str, object] = {}
         for spec in SPECS:
             try:
-                values[spec.name] = self.declare_parameter(spec.name, spec.default, descriptor(spec)).value
+                values[spec.name] = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
             except Exception as exc:   # rclpy raises InvalidParameterTypeException / ...ValueException
                 raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") from None
         params, problems = validate(values)

@@ -9,11 +9,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from rcl_interfaces.msg import ParameterDescriptor
-
 from .executors import EXECUTORS
 from .lockstep import substeps_per_control
-from .param_table import ParamSpec, by_name, check_all
+from .param_table import ParamSpec, by_name, check_all, check_named
 
 MODES = ("lockstep", "realtime")
 
@@ -55,14 +53,8 @@ SPECS: tuple[ParamSpec, ...] = (
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
 
-def descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    return spec.descriptor()
-
-
 def check_value(name: str, value: object) -> str | None:
-    """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
-    spec = SPEC_BY_NAME.get(name)
-    return None if spec is None else spec.check(value)
+    return check_named(SPEC_BY_NAME, name, value)
 
 
 def check_together(values: Mapping[str, object]) -> list[tuple[str, str]]:
