@@ -11,6 +11,8 @@ import math
 import sys
 from collections.abc import Sequence
 
+from .analysis.pipeline import AnalysisOptions
+
 EXIT_OK, EXIT_USAGE = 0, 2
 
 
@@ -56,8 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--robot", metavar="FILE", help="robot config, for L_R and D_s (default: the bag's)")
     p.add_argument("--speed", type=_positive, metavar="M_PER_S",
                    help="robot speed v of the theory (default: mean of the three track speeds)")
-    p.add_argument("--settle-margin", type=_non_negative, default=0.0, metavar="M",
-                   help="trim this much from both ends of every steady window (default 0)")
+    p.add_argument("--settle-margin", type=_non_negative, default=AnalysisOptions.settle_margin, metavar="M",
+                   help=f"trim this much (m) from both ends of every steady window "
+                        f"(default {AnalysisOptions.settle_margin:g})")
     p.add_argument("--slip-threshold", type=_non_negative, default=0.05, metavar="RATIO",
                    help="|slip ratio| above which a track slips or drags (default 0.05)")
     p.add_argument("--min-normal-force", type=_non_negative, default=1.0, metavar="N",

@@ -26,7 +26,9 @@ class AnalysisOptions:
     measured_mu: bool = False  # theory at the mu the sim measured at each sample
     robot: str | None = None  # robot config file (L_R and D_s)
     speed: float | None = None  # m/s, v of the theory; None: the (smoothed) mean of the three track speeds
-    settle_margin: float = 0.0  # m, trimmed from both ends of every steady window
+    # m trimmed from both ends of every steady window: 20 mm (0.4 s at 50 mm/s) keeps the start-up acceleration and
+    # the entry/exit transients out of the steady means (without it the straights' APE read 0.5 % instead of 0.05 %)
+    settle_margin: float = 0.02
     slip_threshold: float = 0.05  # |slip ratio| above it is slip / drag
     min_normal_force: float = 1.0  # N, below it a track has no contact
     running_fraction: float = 0.5  # samples with v below this fraction of the nominal speed are not analysed
