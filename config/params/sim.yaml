@@ -8,7 +8,7 @@ mpc3_sim:
     orientation_deg: 0.0                  # deg, [0, 360): track A's angle about the axis from the start normal
     mode: lockstep                        # lockstep | realtime (read-only at run time)
     physics_rate_hz: 240.0                # Hz, physics step 1/rate (read-only at run time)
-    control_rate_hz: 120.0                # Hz, /clock + /joint_states + torque replies; divides physics_rate_hz
+    control_rate_hz: 60.0                 # Hz, /clock + /joint_states + torque replies; divides physics_rate_hz
     solver_iterations: 50                 # PyBullet solver iterations (read-only at run time)
     real_time_factor: 1.0                 # realtime mode: sim s per wall s (changeable)
     torque_timeout: 0.25                  # s wall: lockstep wait per step / realtime torque age, then limp

@@ -14,7 +14,7 @@ scenario:
   sim:
     mode: lockstep
     physics_rate_hz: 240.0
-    control_rate_hz: 120.0   # torque exchange every 2 physics steps: accuracy within 0.2 % of 240 Hz, half the round trips
+    control_rate_hz: 60.0    # torques exchanged every 4 physics steps: bends within 0.1 mm/s of 240 Hz, a quarter of the round trips
   stop:
     at_end: true
     max_sim_time: 90.0

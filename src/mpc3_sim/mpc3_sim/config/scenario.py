@@ -72,7 +72,7 @@ def profile_speed(profile: ConstantProfile | RampProfile | StepsProfile, t: floa
 class SimSettings(StrictModel):
     mode: Literal["lockstep", "realtime"] = "lockstep"
     physics_rate_hz: Positive = 240.0
-    control_rate_hz: Positive = 120.0
+    control_rate_hz: Positive = 60.0
     real_time_factor: Positive = 1.0
 
     @model_validator(mode="after")
