@@ -25,6 +25,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from mpc3_sim.executors import make_executor
+from mpc3_sim.param_table import declare_all, first_line
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -55,11 +56,6 @@ SPIN_TIMEOUT = 0.1  # s wall: the main loop's wait (no busy loop)
 
 class StartupError(Exception):
     """A broken config file, parameter or bag path at start-up: one line, exit code 2."""
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
 
 
 def _stamp_s(stamp: TimeMsg) -> float:
@@ -121,7 +117,7 @@ class MonitorNode(Node):
         except ConfigError:
             raise
         except Exception as exc:  # a geometry the network cannot be built from
-            raise StartupError(f"parameter network_config: {self.params.network_config}: {_first_line(exc)}") \
+            raise StartupError(f"parameter network_config: {self.params.network_config}: {first_line(exc)}") \
                 from None
         self.inputs = TrackInputs()
         self.contact = [ContactLossWatch(self.params.contact_min_force, self.params.contact_loss_debounce)
@@ -169,13 +165,10 @@ class MonitorNode(Node):
 
     # ---- set-up ---------------------------------------------------------------------------------------------
     def _declare_and_validate(self) -> MonitorParams:
-        values: dict[str, object] = {}
-        for spec in SPECS:
-            try:
-                values[spec.name] = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
-            except Exception as exc:  # rclpy raises InvalidParameterTypeException / ...ValueException
-                raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") \
-                    from None
+        try:
+            values = declare_all(self, SPECS)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
         params, problems = validate(values)
         if problems:
             name, reason = problems[0]
@@ -202,7 +195,7 @@ class MonitorNode(Node):
         try:
             return BagRecorder(path, storage=p.storage, custom_data=self._custom_data()).open()
         except (RecorderError, OSError) as exc:
-            raise StartupError(f"parameter bag_path: {path}: {_first_line(exc)}") from None
+            raise StartupError(f"parameter bag_path: {path}: {first_line(exc)}") from None
 
     def _on_set_parameters(self, params) -> SetParametersResult:
         spec_by_name = {s.name: s for s in SPECS}
@@ -249,8 +242,8 @@ class MonitorNode(Node):
             if self.recorder is not None:
                 self.recorder.add_topic(topic, type_name, [to_rosbags_qos(q) for q in offered])
         except (ImportError, RecorderError) as exc:
-            self.skipped_topics[topic] = _first_line(exc)
-            self.get_logger().warning(f"not recording {topic} ({type_name}): {_first_line(exc)}")
+            self.skipped_topics[topic] = first_line(exc)
+            self.get_logger().warning(f"not recording {topic} ({type_name}): {first_line(exc)}")
             return
         qos = subscription_qos(offered, self.params.history_depth)
         self.subscriptions_[topic] = self.create_subscription(
@@ -261,13 +254,13 @@ class MonitorNode(Node):
             try:
                 self.recorder.write(topic, self.get_clock().now().nanoseconds, data)
             except Exception as exc:  # a full disk must not kill the metrics
-                self.recorder_error = _first_line(exc)
+                self.recorder_error = first_line(exc)
                 self.log.warn("write", f"bag write failed: {self.recorder_error}")
         if handler is not None:
             try:
                 handler(data)
             except Exception as exc:  # malformed input: warn, never crash
-                self.log.warn(f"handle:{topic}", f"cannot use a message on {topic}: {_first_line(exc)}")
+                self.log.warn(f"handle:{topic}", f"cannot use a message on {topic}: {first_line(exc)}")
 
     def _flush(self) -> None:
         if self.recorder is None or not self.recorder.is_open:
@@ -275,7 +268,7 @@ class MonitorNode(Node):
         try:
             self.recorder.flush()
         except Exception as exc:
-            self.recorder_error = _first_line(exc)
+            self.recorder_error = first_line(exc)
             self.log.warn("flush", f"bag flush failed: {self.recorder_error}")
 
     def close_bag(self) -> None:

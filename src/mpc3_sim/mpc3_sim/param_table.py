@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
@@ -99,3 +100,22 @@ def check_named(specs: Mapping[str, ParamSpec], name: str, value: object) -> str
     """None when `value` is allowed for parameter `name` (or `name` is not in the table), else the reason."""
     spec = specs.get(name)
     return None if spec is None else spec.check(value)
+
+
+def first_line(exc: BaseException) -> str:
+    """The first line of an exception's message (rclpy's are long), or its type name."""
+    text = str(exc).strip() or type(exc).__name__
+    return text.splitlines()[0]
+
+
+def declare_all(node: Any, specs: Iterable[ParamSpec]) -> dict[str, object]:
+    """Declare every parameter of the table on the rclpy `node` (values from `-p` / `--params-file` override the
+    defaults) and return name -> value. Raises ValueError naming the parameter and its allowed range when rclpy
+    refuses a value (wrong type, out of the descriptor's range)."""
+    values: dict[str, object] = {}
+    for spec in specs:
+        try:
+            values[spec.name] = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+        except Exception as exc:  # rclpy raises InvalidParameterTypeException / InvalidParameterValueException
+            raise ValueError(f"parameter {spec.name}: {first_line(exc)} (allowed: {spec.allowed()})") from None
+    return values

@@ -43,6 +43,7 @@ from .lockstep import (
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
+from .param_table import declare_all
 from .sim_params import SPECS, SimParams, check_value, validate
 
 # Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
@@ -129,12 +130,10 @@ class SimNode(Node):
 
     # ---- set-up ---------------------------------------------------------------------------------------------
     def _declare_and_validate(self) -> SimParams:
-        values: dict[str, object] = {}
-        for spec in SPECS:
-            try:
-                values[spec.name] = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
-            except Exception as exc:   # rclpy raises InvalidParameterTypeException / ...ValueException
-                raise StartupError(f"parameter {spec.name}: {_first_line(exc)} (allowed: {spec.allowed()})") from None
+        try:
+            values = declare_all(self, SPECS)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
         params, problems = validate(values)
         if problems:
             name, reason = problems[0]
@@ -442,11 +441,6 @@ class SimNode(Node):
         self.executor_.remove_node(self)
         self.executor_.shutdown(timeout_sec=1.0)
         self.world.close()
-
-
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip() or type(exc).__name__
-    return text.splitlines()[0]
 
 
 def main(args: list[str] | None = None) -> int:
