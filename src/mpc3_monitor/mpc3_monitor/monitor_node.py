@@ -25,7 +25,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from mpc3_sim.executors import make_executor
-from mpc3_sim.param_table import declare_all, first_line
+from mpc3_sim.param_table import declare_validated, first_line
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -166,15 +166,9 @@ class MonitorNode(Node):
     # ---- set-up ---------------------------------------------------------------------------------------------
     def _declare_and_validate(self) -> MonitorParams:
         try:
-            values = declare_all(self, SPECS)
+            return declare_validated(self, SPECS, validate)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
-        params, problems = validate(values)
-        if problems:
-            name, reason = problems[0]
-            raise StartupError(f"parameter {name}: {reason}")
-        assert params is not None
-        return params
 
     def _custom_data(self) -> dict[str, str]:
         p = self.params

@@ -8,7 +8,7 @@ deg"). Pure apart from the rcl_interfaces message types (no rclpy).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -119,3 +119,13 @@ def declare_all(node: Any, specs: Iterable[ParamSpec]) -> dict[str, object]:
         except Exception as exc:  # rclpy raises InvalidParameterTypeException / InvalidParameterValueException
             raise ValueError(f"parameter {spec.name}: {first_line(exc)} (allowed: {spec.allowed()})") from None
     return values
+
+
+def declare_validated(node: Any, specs: Iterable[ParamSpec],
+                      validate: Callable[[Mapping[str, object]], tuple[Any, list[tuple[str, str]]]]) -> Any:
+    """declare_all, then the table's own `validate` (values -> (params, problems)); ValueError on the first problem."""
+    params, problems = validate(declare_all(node, specs))
+    if problems:
+        name, reason = problems[0]
+        raise ValueError(f"parameter {name}: {reason}")
+    return params

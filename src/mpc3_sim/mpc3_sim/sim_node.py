@@ -43,7 +43,7 @@ from .lockstep import (
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
-from .param_table import declare_all
+from .param_table import declare_validated
 from .sim_params import SPECS, SimParams, check_value, validate
 
 # Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
@@ -131,15 +131,9 @@ class SimNode(Node):
     # ---- set-up ---------------------------------------------------------------------------------------------
     def _declare_and_validate(self) -> SimParams:
         try:
-            values = declare_all(self, SPECS)
+            return declare_validated(self, SPECS, validate)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
-        params, problems = validate(values)
-        if problems:
-            name, reason = problems[0]
-            raise StartupError(f"parameter {name}: {reason}")
-        assert params is not None
-        return params
 
     def _publisher(self, msg_type, topic: str, qos: QoSProfile):
         # Without the default QoS-event handlers: each adds a waitable that every spin_once walks in Python
