@@ -223,7 +223,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     procs: dict[str, object] = {}
     logs = {name: log_dir / f"{name}.log" for name in commands}
     wall_start = time.monotonic()
-    bar = tqdm(total=round(network.length, 3), unit="m", desc=scenario.name, disable=not progress,
+    # disable=None: tqdm turns itself off when stderr is not a terminal (logs, CI) instead of spamming it
+    bar = tqdm(total=round(network.length, 3), unit="m", desc=scenario.name, disable=None if progress else True,
                file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} m {postfix}")
     stop_reason = ""
     try:
