@@ -115,6 +115,21 @@ def test_friction_work_of_a_constant_force_and_sliding(tmp_path, paper, network_
     np.testing.assert_allclose(per_section, 3.0 * 0.002 * duration, rtol=1e-9)
 
 
+def test_sliding_after_the_body_left_the_far_end_is_not_counted(tmp_path, paper, network_path):
+    """Past the end the tracks spin in the open air: that is no slip in the pipe (it used to add metres)."""
+    from dataclasses import replace
+
+    run = bf.constant_speed_run(paper, 0.0, V, rate_hz=RATE, friction_force=(-3.0, 0.0), sliding=(0.002, 0.0))
+    tail = run.t > run.t[-1] - 2.0                       # the last 2 s: carried beyond the far end
+    s = np.where(tail, paper.length + 0.01 + (run.t - run.t[-1] + 2.0) * V, run.s)
+    bag = bf.write_bag(tmp_path / "bag", replace(run, s=s), bf.run_custom_data(network_path, 0))
+    result = analyze_bag(bag)
+    inside = 0.002 * (run.t[~tail][-1] - run.t[0])       # sliding 2 mm/s while inside
+    counted = result.work.totals()["slip_distance"]
+    # at most the one sample interval that straddles the end (trapezoid), never the 2 s outside (+4 mm)
+    assert np.all(counted >= inside - 1e-12) and np.all(counted <= inside + 0.002 / RATE + 1e-12), counted
+
+
 def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
     # log times far from sim time (a recorder stamping wall time): /mpc3/progress is mapped through the stamps
     bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013)

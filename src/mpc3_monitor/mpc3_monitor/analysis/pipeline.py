@@ -271,6 +271,9 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
     theory = mt.theoretical_speeds(network, s, mu_theory, speed_ref)
 
     rates = mt.contact_rates(data.sliding[..., 0], data.sliding[..., 1], data.force[..., 0], data.force[..., 1])
+    # Once the body centre has left the far end the tracks spin in the open air: not slip in the pipe.
+    in_pipe = (s <= network.length)[:, None]
+    rates = {name: np.where(in_pipe, rate, 0.0) for name, rate in rates.items()}
     work = mt.integrate_by_section(t, section, rates)
     state = tracks.state
     extras = {
