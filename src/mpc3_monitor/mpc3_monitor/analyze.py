@@ -7,11 +7,11 @@ missing path, an empty, foreign or incomplete bag, a bad option or an unreadable
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from collections.abc import Sequence
 
 from .analysis.pipeline import AnalysisOptions
+from .cli_types import finite_float, non_negative_float, positive_float
 
 EXIT_OK, EXIT_USAGE = 0, 2
 
@@ -19,27 +19,6 @@ EXIT_OK, EXIT_USAGE = 0, 2
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line and exit 2, like every other error of this tool
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
-def _finite(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text}")
-    return value
-
-
-def _positive(text: str) -> float:
-    value = _finite(text)
-    if value <= 0.0:
-        raise argparse.ArgumentTypeError(f"must be > 0: {text}")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    value = _finite(text)
-    if value < 0.0:
-        raise argparse.ArgumentTypeError(f"must be >= 0: {text}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -51,19 +30,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="tables only")
     p.add_argument("--quiet", action="store_true", help="no progress bar, no table on stdout")
     p.add_argument("--network", metavar="FILE", help="network config (default: the bag's mpc3.network_config)")
-    p.add_argument("--orientation-deg", type=_finite, metavar="DEG",
+    p.add_argument("--orientation-deg", type=finite_float, metavar="DEG",
                    help="orientation mu of the theory (default: the bag's mpc3.orientation_deg)")
     p.add_argument("--measured-mu", action="store_true",
                    help="theory at the mu measured in /mpc3/progress at every sample")
     p.add_argument("--robot", metavar="FILE", help="robot config, for L_R and D_s (default: the bag's)")
-    p.add_argument("--speed", type=_positive, metavar="M_PER_S",
+    p.add_argument("--speed", type=positive_float, metavar="M_PER_S",
                    help="robot speed v of the theory (default: mean of the three track speeds)")
-    p.add_argument("--settle-margin", type=_non_negative, default=AnalysisOptions.settle_margin, metavar="M",
+    p.add_argument("--settle-margin", type=non_negative_float, default=AnalysisOptions.settle_margin, metavar="M",
                    help=f"trim this much (m) from both ends of every steady window "
                         f"(default {AnalysisOptions.settle_margin:g})")
-    p.add_argument("--slip-threshold", type=_non_negative, default=0.05, metavar="RATIO",
+    p.add_argument("--slip-threshold", type=non_negative_float, default=0.05, metavar="RATIO",
                    help="|slip ratio| above which a track slips or drags (default 0.05)")
-    p.add_argument("--min-normal-force", type=_non_negative, default=1.0, metavar="N",
+    p.add_argument("--min-normal-force", type=non_negative_float, default=1.0, metavar="N",
                    help="normal force below which a track has no contact (default 1 N)")
     return p
 

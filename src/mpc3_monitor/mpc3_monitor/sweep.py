@@ -23,6 +23,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+from .cli_types import positive_float, positive_int
 from .results_report import LOW_FRICTION_FAMILY, PAPER_FAMILY, ReportRun, RunFacts, SweepFacts
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -245,26 +246,6 @@ def _orientations(text: str) -> list[float]:
     return values
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not 0.0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
     p.add_argument("--drivetrains", type=_drivetrains, default=list(DRIVETRAINS),
@@ -273,14 +254,14 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated orientations mu in deg (default: 0,30,60)")
     p.add_argument("--no-low-friction", dest="low_friction", action="store_false",
                    help=f"leave out the {LOW_FRICTION_SCENARIO} scenario")
-    p.add_argument("--jobs", type=_positive_int, default=2, help="runs at once (default 2)")
+    p.add_argument("--jobs", type=positive_int, default=2, help="runs at once (default 2)")
     p.add_argument("--runs-dir", type=Path, help="where bags and logs go (default runs/sweep-<date>)")
     p.add_argument("--out", type=Path, default=Path("docs"), help="where results.md and figures/ go (default docs)")
-    p.add_argument("--max-sim-time", type=_positive_float, help="sim-time limit of every run (s)")
+    p.add_argument("--max-sim-time", type=positive_float, help="sim-time limit of every run (s)")
     p.add_argument("--quick", action="store_true",
                    help=f"short runs for tests: --max-sim-time {QUICK_SIM_TIME:g} unless given")
     p.add_argument("--domain-base", type=int, default=DOMAIN_BASE, help="ROS_DOMAIN_ID of run 0 (default 40)")
-    p.add_argument("--run-timeout", type=_positive_float, help="kill a run after this many wall seconds")
+    p.add_argument("--run-timeout", type=positive_float, help="kill a run after this many wall seconds")
     p.add_argument("--no-figures", dest="figures", action="store_false", help="no PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
