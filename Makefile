@@ -12,7 +12,7 @@ SCENARIO ?= config/scenarios/paper_mu0.yaml
 SWEEP_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: setup build demo sweep test test-slow lint bench clean
+.PHONY: setup build demo sweep test test-slow fuzz lint bench clean
 
 setup: $(BUILT)
 
@@ -46,6 +46,11 @@ test: $(BUILT) lint
 
 test-slow: $(BUILT)
 	source $(WS)/install/setup.bash && $(BIN)/python -m pytest -m slow --run-slow $(PYTEST_ARGS)
+
+# Property tests with fresh random examples, many more of them than `make test` draws (always the same ones).
+fuzz: $(INSTALLED)
+	HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS) \
+		$$(grep -l '^from hypothesis' tests/test_*.py)
 
 bench: $(BUILT)
 	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done

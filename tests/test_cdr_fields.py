@@ -18,7 +18,7 @@ frame = st.text(alphabet="abcdefgh_/", max_size=13)  # every string length mod 8
 stamp = st.tuples(st.integers(0, 2**31 - 1), st.integers(0, 999_999_999))
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(frame, stamp, st.tuples(finite, finite, finite), st.tuples(finite, finite, finite))
 def test_wrench_and_twist(frame_id, t, a, b):
     w = WrenchStamped()
@@ -32,7 +32,7 @@ def test_wrench_and_twist(frame_id, t, a, b):
     assert cdr.twist_stamped(serialize_message(v)) == (t[0] + t[1] * 1e-9, a, b)
 
 
-@settings(max_examples=60, deadline=None)
+@settings(deadline=None)
 @given(frame, st.lists(st.text(alphabet="abc_0123", max_size=9), max_size=5), st.data())
 def test_joint_state(frame_id, names, data):
     n = len(names)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given
 from hypothesis import strategies as st
 from mpc3_differential.drivetrains import (
     DRIVETRAINS,
@@ -54,10 +54,10 @@ def run_on_wall(dt_: Drivetrain, load, seconds=2.0):
     return w, dt_.torques.copy()
 
 
-@settings(max_examples=50)
 @given(st.sampled_from(DRIVETRAINS),
        st.lists(st.lists(st.floats(-5, 5), min_size=3, max_size=3), min_size=1, max_size=10),
        st.floats(-20, 20), st.floats(0.0, 0.05))
+@example("ood3", [[0.0, 0.0, 0.0], [0.0, 0.0, 4.0]], 0.0, 2.2250738585072014e-308)  # dw/dt overflowed once
 def test_interface(name, speeds, command, dt):
     d = make(name)
     for i, w in enumerate(speeds):

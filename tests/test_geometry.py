@@ -258,7 +258,7 @@ def random_sections(draw_count):
 unit_vectors = st.tuples(*[st.floats(-1, 1)] * 3).filter(lambda v: np.linalg.norm(v) > 0.1)
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(sections=random_sections(6), direction=unit_vectors, normal=unit_vectors, u=st.floats(0.0, 1.0))
 def test_property_random_networks(sections, direction, normal, u):
     t = np.asarray(direction) / np.linalg.norm(direction)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from mpc3_differential.gear_train import Gear, GearTrain
 from mpc3_differential.ood3 import (
@@ -89,7 +89,6 @@ def test_without_gear_inertia_the_three_output_torques_equal_k_tau_u_over_3j(w_o
         assert state.torque(ring) == pytest.approx(K * tau_u / 3, abs=1e-9)
 
 
-@settings(max_examples=200)
 @given(speeds3, accels3, torque, small_inertia, small_inertia, small_inertia, small_inertia, st.floats(-3, 3))
 def test_every_2od_and_2id_obeys_the_open_differential_law_under_any_load(w_o, acc, tau_u, i_s, i_r, i_o, i_u, z):
     train = build_ood3(K, J, side_gear_inertia=i_s, ring_inertia=i_r, output_inertia=i_o, input_inertia=i_u)
@@ -114,7 +113,6 @@ def test_every_2od_and_2id_obeys_the_open_differential_law_under_any_load(w_o, a
     assert sum(st_.torque(r) for r in OD_RINGS) == pytest.approx(K * passed_on(INPUT), abs=1e-9)
 
 
-@settings(max_examples=200)
 @given(speeds3, accels3, torque, small_inertia, small_inertia, small_inertia, small_inertia, st.floats(-3, 3))
 def test_power_in_equals_power_out_plus_rate_of_kinetic_energy(w_o, acc, tau_u, i_s, i_r, i_o, i_u, z):
     train = build_ood3(K, J, side_gear_inertia=i_s, ring_inertia=i_r, output_inertia=i_o, input_inertia=i_u)
@@ -145,7 +143,6 @@ def test_eq4_equal_loads_with_side_gear_inertia(acc, tau_u, i_s):
     assert np.allclose(s.output_torques, _paper_eq2(tau_u, pair, side), atol=1e-12)
 
 
-@settings(max_examples=200)
 @given(accels3, torque, st.floats(1e-7, 1e-3))
 def test_eq2_with_side_gear_inertia_under_unequal_loads(acc, tau_u, i_s):
     """Eq. (2) is each output's torque balance along its two side-gear paths with every 2-OD ring at k tau_u / 3.

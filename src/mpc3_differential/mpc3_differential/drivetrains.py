@@ -46,6 +46,8 @@ from .speed_limiter import SpeedLimiter
 
 DRIVETRAINS = ("ood3", "rigid", "mrinspect", "predefined")
 TRACKS = ("track_a", "track_b", "track_c")
+# s: below this (time constant + step) the measured acceleration is left as it is, not differentiated.
+MIN_FILTER_WINDOW = 1e-9
 
 # (s in m, v in m/s) -> the three track speeds in m/s
 SpeedSchedule = Callable[[float, float], np.ndarray]
@@ -150,10 +152,11 @@ class GearTrainDrivetrain(SingleMotorDrivetrain):
 
     def step(self, track_speeds: np.ndarray, command: float, dt: float) -> np.ndarray:
         w = track_speeds
-        if self._started and dt > 0.0:
-            raw = (w - self._prev) / dt
-            tau = self.params.acceleration_filter_time_constant
-            self.accelerations += (raw - self.accelerations) * (dt / (tau + dt))
+        tau = self.params.acceleration_filter_time_constant
+        if self._started and dt > 0.0 and tau + dt > MIN_FILTER_WINDOW:
+            # First-order low-pass of dw/dt, written as a += (dw/dt - a) dt/(tau + dt) rearranged so that
+            # dw/dt is never formed on its own: it overflows for a vanishing dt.
+            self.accelerations = (tau * self.accelerations + (w - self._prev)) / (tau + dt)
             if self.train.n_internal:
                 self.internal += self.train.internal_accelerations(self.accelerations) * dt
         self._prev[:] = w
