@@ -18,6 +18,7 @@ import os
 import re
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import yaml
@@ -37,8 +38,13 @@ def sim_settings(scenario) -> WorldSettings:
     """The WorldSettings the sim node uses: its params file, then the scenario's rates."""
     doc = yaml.safe_load((REPO / "config" / "params" / "sim.yaml").read_text())
     params = doc["mpc3_sim"]["ros__parameters"]
+    default = WorldSettings()
     return WorldSettings(physics_rate_hz=scenario.sim.physics_rate_hz,
-                         solver_iterations=int(params.get("solver_iterations", WorldSettings().solver_iterations)))
+                         solver_iterations=int(params.get("solver_iterations", default.solver_iterations)),
+                         solver_residual_threshold=float(params.get("solver_residual_threshold",
+                                                                    default.solver_residual_threshold)),
+                         contact_processing_threshold=float(params.get("contact_processing_threshold",
+                                                                       default.contact_processing_threshold)))
 
 
 def main() -> int:
@@ -57,7 +63,9 @@ def main() -> int:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     with tempfile.TemporaryDirectory(prefix="mpc3_bench_") as tmp:
         bag = Path(tmp) / "bag"
+        runner_cpu0 = time.process_time()
         ros = run_scenario(scenario, bag, Path(tmp) / "logs", env=env, progress=False)
+        runner_cpu = time.process_time() - runner_cpu0
         sim_log = ros.logs["sim"].read_text(errors="replace")
     stepped = STEPPED.search(sim_log)
     if stepped is None:
@@ -79,6 +87,7 @@ def main() -> int:
         print("lockstep round trip: the sim log has no latency line")
     for name, mib in ros.peak_rss_mib.items():
         print(f"node {name:12s}: peak RSS {mib:7.1f} MiB, CPU {ros.cpu_seconds[name]:6.2f} s")
+    print(f"scenario runner (this process: motor command, progress): CPU {runner_cpu:6.2f} s")
     return 0
 
 

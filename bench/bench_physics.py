@@ -8,7 +8,7 @@ its steady part (robot fully inside) against Kim et al. with the targets: straig
 1.5 %: first with the commanded mu and v = 50.27 mm/s (the target), then sample by sample with the measured mu
 (the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v).
 
-    python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 60 Hz
+    python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 30 Hz
     python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
     python bench/bench_physics.py --quick              # mu = 0 only, stops after the elbow
 """
@@ -35,14 +35,17 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="mu = 0 only, up to the end of the elbow")
     ap.add_argument("--mu", type=float, nargs="*", help="orientations in deg (default 0 30 60)")
-    ap.add_argument("--control-rate", type=float, default=60.0,
-                    help="Hz of the torque exchange (default 60: 4 physics steps each, as config/params/sim.yaml)")
+    ap.add_argument("--control-rate", type=float, default=30.0,
+                    help="Hz of the torque exchange (default 30: 8 physics steps each, as config/params/sim.yaml)")
     ap.add_argument("--physics-rate", type=float, default=WorldSettings.physics_rate_hz)
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
+    ap.add_argument("--contact-processing", type=float, default=WorldSettings.contact_processing_threshold,
+                    help="m, contact points farther from the wall stay out of the solver (default %(default)g)")
     args = ap.parse_args(argv)
     network = paper_network()
     robot = paper_robot()
-    settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations)
+    settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations,
+                             contact_processing_threshold=args.contact_processing)
     mus = args.mu if args.mu else ([0.0] if args.quick else [0.0, 30.0, 60.0])
     stop = network.sections[1].s_end if args.quick else None
     control = args.control_rate or settings.physics_rate_hz

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pybullet
 import pytest
 from conftest import REPO
 from mpc3_sim.config import load_network, load_robot
 from mpc3_sim.geometry import PipeNetwork
-from mpc3_sim.world import SimWorld, WorldSettings
+from mpc3_sim.world import SimWorld, WorldSettings, body_wall_reach
 
 ROBOT = load_robot(REPO / "config" / "robot.yaml")
 TRACK_RATE = 12.0 * 2.0 * math.pi / 60.0      # rad/s: 12 rpm, the 3-OOD's output at 120 rpm input
@@ -54,8 +55,17 @@ def test_insertion_state(paper, mu_deg):
         js = w.joint_state()
         assert js.names == w.joint_names
         idx = [w.joint_names.index(f"module_{x}_slide") for x in "abc"]
+        # preloaded for the round pipe, then each module extended until a roller touches the faceted wall,
+        # which lies up to r (1 / cos(pi / facets) - 1) farther out between facet middles
         preload = ROBOT.module.extended_contact_radius - paper.inner_radius
-        assert js.position[idx] == pytest.approx([preload] * 3)
+        facet_gap = paper.inner_radius * (1.0 / math.cos(math.pi / WorldSettings().wall_facets) - 1.0)
+        assert np.all(js.position[idx] <= preload + 1e-12)
+        assert np.all(js.position[idx] >= preload - facet_gap - 1e-9)
+        for row in w._rollers:
+            gaps = [pt[8] for pipe in w._pipe_ids for j in row
+                    for pt in pybullet.getClosestPoints(w._robot, pipe, 0.002, linkIndexA=j,
+                                                        physicsClientId=w._client)]
+            assert min(gaps) == pytest.approx(0.0, abs=1e-6)
         assert np.all(js.velocity == 0.0)
         assert w.time == 0.0 and w.step_count == 0
         # module A's contact direction is at mu about t from n
@@ -93,10 +103,17 @@ def test_vertical_climb_track_speeds_and_traction(paper):
     with SimWorld(ROBOT, paper, 0.0) as w:
         servo = MeanAngleServo()
         servo.drive(w, 2.0)
-        speeds = []
-        servo.drive(w, 2.0, each=lambda world: speeds.append(world.joint_state().velocity[:3] * 0.04))
+        speeds, ground = [], []
+
+        def sample(world):
+            speeds.append(world.joint_state().velocity[:3] * 0.04)
+            ground.append([c.ground_speed for c in world.contacts()])
+
+        servo.drive(w, 2.0, each=sample)
         mean = np.mean(speeds, axis=0)
         assert mean == pytest.approx([V_TRACK] * 3, rel=0.01)
+        # the contact patches move with the tracks (means: a single step's ground speed is +-5 mm/s noisy)
+        assert np.mean(ground, axis=0) == pytest.approx(mean, rel=0.01)
         pr = w.progress()
         assert pr.s == pytest.approx(0.1 + 4.0 * V_TRACK, abs=0.01)
         assert pr.offset < 1e-3
@@ -110,7 +127,6 @@ def test_vertical_climb_track_speeds_and_traction(paper):
             q = js.position[w.joint_names.index(f"module_{'abc'[i]}_slide")]
             assert c.normal_force == pytest.approx(s.pretension + s.stiffness * q, rel=0.1)
             assert abs(c.slip_velocity_along) < 2e-3
-            assert c.ground_speed == pytest.approx(V_TRACK, rel=0.05)
             assert np.allclose(c.frame.T @ c.frame, np.eye(3), atol=1e-9)
             # z of the contact frame points from the wall toward the axis
             f = paper.frame_at(pr.s)
@@ -176,3 +192,14 @@ def test_a_robot_that_does_not_fit_is_refused():
     narrow.inner_radius = 0.12
     with pytest.raises(ValueError, match="does not fit"):
         SimWorld(ROBOT, narrow, 0.0)
+
+
+def test_body_collision_with_the_wall_is_dropped_only_where_it_cannot_happen(paper):
+    """The body's box stays 13 mm clear of the paper's wall in the worst case, so its pair is filtered out;
+    in a pipe just wide enough for the modules the bound fails and the box keeps colliding."""
+    reach = body_wall_reach(ROBOT, paper)
+    corner = math.hypot(ROBOT.body.width / 2, ROBOT.body.width / 2)
+    assert corner + 2 * ROBOT.module.spring.max_compression < reach < paper.inner_radius
+    narrow = network()
+    narrow.inner_radius = reach - 1e-3
+    assert body_wall_reach(ROBOT, narrow) >= narrow.inner_radius

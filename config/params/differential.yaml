@@ -14,11 +14,14 @@ mpc3_differential:
     motor_torque_limit: 0.25          # N m at the input shaft (2.5 N m at the tracks through k/j)
     max_speed: 20.0                   # rad/s, |setpoint| limit
     max_acceleration: 60.0            # rad/s^2: 0 -> 120 rpm in 0.21 s
-    # kp halved from the motor's 0.0072 default: with 0.0072 (0.24 N m s/rad per track on the mean speed) the
-    # explicit torque loop oscillated at the step rate in the elbow at mu = 60 (550 mm/s step-to-step) and the
-    # robot wedged; 0.0036 is stable at 240 Hz with 1 or 2 physics substeps per control step.
-    servo_kp: 0.0036                  # N m s/rad
-    servo_ki: 0.072                   # N m/rad
+    # Gains for the 30 Hz torque exchange of config/params/sim.yaml (the servo is sampled at that rate). The
+    # input sees J of about 8e-5 kg m^2 (robot and tracks through j/k); with the sample time T = 1/30 s,
+    # kp T / J = 1.0 and ki T^2 / J = 1.4, inside the discrete PI's stability region: ki 0.2-0.3 oscillated
+    # (100 mm/s step to step), kp 0.0072 did already at 120 Hz. The integral still lags a ramp load by
+    # (d tau/dt) / ki: about +0.6 % on the mean track speed in the elbow, where gravity's share of the load
+    # falls (0.072 left +0.75 %). docs/sim_physics.md, "Control rate and servo".
+    servo_kp: 0.0024                  # N m s/rad
+    servo_ki: 0.1                     # N m/rad
     acceleration_filter_time_constant: 0.01   # s
     rigid_stiffness: 10.0             # N m/rad, rigid drivetrain track-to-shaft coupling
     rigid_damping: 0.2                # N m s/rad

@@ -17,7 +17,7 @@ scenario:
   sim:
     mode: lockstep
     physics_rate_hz: 240.0
-    control_rate_hz: 60.0
+    control_rate_hz: 30.0
   stop:
     at_end: true
     max_sim_time: 120.0         # s: more than the paper's 60 s, slip may slow the robot down

@@ -14,7 +14,7 @@ scenario:
   sim:
     mode: lockstep
     physics_rate_hz: 240.0
-    control_rate_hz: 60.0    # torques exchanged every 4 physics steps: bends within 0.1 mm/s of 240 Hz, a quarter of the round trips
+    control_rate_hz: 30.0    # torques exchanged every 8 physics steps (docs/sim_physics.md, "Control rate")
   stop:
     at_end: true
     max_sim_time: 90.0

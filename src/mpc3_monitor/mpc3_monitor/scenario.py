@@ -99,13 +99,15 @@ class _Watcher:
 
     def __init__(self, context):
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+        from mpc3_sim.executors import make_executor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Bool, Float64, Float64MultiArray
 
         self.node = rclpy.create_node("mpc3_scenario_runner", context=context)
-        self.executor = SingleThreadedExecutor(context=context)
+        # the C++ EventsExecutor: the runner shares the two cores with the lockstep nodes, so its /clock
+        # callbacks should cost as little CPU as theirs
+        self.executor = make_executor("events", context)
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # only the newest state matters
@@ -115,29 +117,37 @@ class _Watcher:
         self.sim_time = 0.0
         self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
         self.finished = False
+        self.callbacks = 0          # callbacks served so far: spin_once stops once a pass serves none
         self._float64 = Float64
         self.node.create_subscription(Clock, "/clock", self._on_clock, latest)
         self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, latest)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
 
     def _on_clock(self, msg) -> None:
+        self.callbacks += 1
         self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
 
     def _on_progress(self, msg) -> None:
+        self.callbacks += 1
         self.progress = list(msg.data)
 
     def _on_finished(self, msg) -> None:
+        self.callbacks += 1
         self.finished = self.finished or bool(msg.data)
 
     def publish_command(self, speed: float) -> None:
         self.command_pub.publish(self._float64(data=float(speed)))
 
     def spin_once(self, timeout: float, max_callbacks: int = 100) -> None:
-        """Wait up to `timeout` for work, then serve everything that is ready: one callback per call would let
-        the fast /clock starve /mpc3/progress."""
+        """Wait up to `timeout` for work, then serve everything that is ready (one callback per call would let
+        the fast /clock starve /mpc3/progress), stopping at the first pass that finds nothing: idle passes cost
+        CPU the lockstep nodes on the same cores need."""
         self.executor.spin_once(timeout_sec=timeout)
         for _ in range(max_callbacks):
+            before = self.callbacks
             self.executor.spin_once(timeout_sec=0.0)
+            if self.callbacks == before:
+                break
 
     def close(self) -> None:
         self.executor.shutdown()

@@ -79,7 +79,9 @@ def build_world(params: SimParams) -> Any:
 
     robot = load_robot(resolve_config_path(params.robot_config))
     network = PipeNetwork.from_config(load_network(resolve_config_path(params.network_config)))
-    settings = WorldSettings(physics_rate_hz=params.physics_rate_hz, solver_iterations=params.solver_iterations)
+    settings = WorldSettings(physics_rate_hz=params.physics_rate_hz, solver_iterations=params.solver_iterations,
+                             solver_residual_threshold=params.solver_residual_threshold,
+                             contact_processing_threshold=params.contact_processing_threshold)
     return SimWorld(robot, network, params.orientation_deg, settings), robot, network
 
 
@@ -302,10 +304,11 @@ class SimNode(Node):
     def _publish_state(self) -> int:
         """Publish /clock and /joint_states of the current step (and the decimated topics on their ticks)."""
         stamp = self.clock_ns.stamp_ns(self.world.step_count)
-        self.pub_clock.publish(self.msg_clock.build(stamp))
         js = self.world.joint_state()
-        self.pub_joints.publish(self.msg_joints.build(stamp, js.position, js.velocity, js.effort))
+        # /joint_states first: the differential's reply (the lockstep's critical path) waits for it, not /clock
         self.joints_published_at = time.monotonic()
+        self.pub_joints.publish(self.msg_joints.build(stamp, js.position, js.velocity, js.effort))
+        self.pub_clock.publish(self.msg_clock.build(stamp))
         state_due = self.state_tick.due(self.world.step_count)
         marker_due = self.marker_tick.due(self.world.step_count)
         if state_due or marker_due:

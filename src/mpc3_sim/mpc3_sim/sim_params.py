@@ -32,7 +32,13 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("control_rate_hz", 240.0,
               "Rate of /clock, /joint_states and torque commands (Hz); must divide physics_rate_hz.",
               1.0, 10000.0, unit="Hz"),
-    ParamSpec("solver_iterations", 50, "PyBullet constraint solver iterations per physics step.", 1, 1000),
+    ParamSpec("solver_iterations", 100, "PyBullet constraint solver iterations per physics step.", 1, 1000),
+    ParamSpec("solver_residual_threshold", 1e-4,
+              "The solver stops iterating once its residual falls below this (Bullet's solverResidualThreshold).",
+              1e-12, 1.0),
+    ParamSpec("contact_processing_threshold", 2e-5,
+              "Contact points of the robot farther than this from the wall stay out of the solver (m).",
+              0.0, 1.0, unit="m"),
     ParamSpec("real_time_factor", 1.0, "realtime mode: sim seconds per wall second.", 0.01, 100.0,
               dynamic=True),
     ParamSpec("executor", "events", "rclpy executor: events (C++ EventsExecutor, less overhead per step) or "
@@ -82,6 +88,8 @@ class SimParams:
     physics_rate_hz: float
     control_rate_hz: float
     solver_iterations: int
+    solver_residual_threshold: float
+    contact_processing_threshold: float
     real_time_factor: float
     torque_timeout: float
     state_publish_rate_hz: float

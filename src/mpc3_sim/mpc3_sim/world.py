@@ -23,11 +23,14 @@ from .module_springs import module_spring_force, preload_compression, roller_yaw
 from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, robot_urdf, roller_offsets, yawed_rollers
 
+SEATING_SEARCH = 0.002   # m, how far from a roller _seat_modules looks for the wall
+
 
 @dataclass(frozen=True)
 class WorldSettings:
     physics_rate_hz: float = 240.0     # physics step 1/rate
-    solver_iterations: int = 50
+    solver_iterations: int = 100
+    solver_residual_threshold: float = 1e-4   # the solver stops before solver_iterations below this residual
     gravity: float = 9.81              # m/s^2, along -z of the world
     wall_facets: int = 48              # polygon sides of the wall mesh
     wall_ring_step: float = 0.02       # m, ring spacing in straights (and the upper bound in bends)
@@ -36,11 +39,15 @@ class WorldSettings:
     gear_max_force: float = 1000.0     # N m, strength of the roller gear constraints
     gear_erp: float = 0.2              # position correction of the gear constraints
     contact_threshold: float = 1e-4    # m, contact points farther apart than this are speculative and ignored
+    # m, contact points of the robot farther from the wall than this stay out of the solver (Bullet's
+    # contactProcessingThreshold; its default, a huge value, solves every speculative point of the manifold)
+    contact_processing_threshold: float = 2e-5
 
     def __post_init__(self) -> None:
         checks = [
             ("physics_rate_hz", 10.0 <= self.physics_rate_hz <= 10000.0, "in [10, 10000] Hz"),
             ("solver_iterations", 1 <= self.solver_iterations <= 1000, "in [1, 1000]"),
+            ("solver_residual_threshold", 0.0 < self.solver_residual_threshold <= 1.0, "in (0, 1]"),
             ("gravity", 0.0 <= self.gravity <= 100.0, "in [0, 100] m/s^2"),
             ("wall_facets", 8 <= self.wall_facets <= 512, "in [8, 512]"),
             ("wall_ring_step", 0.001 <= self.wall_ring_step <= 0.5, "in [0.001, 0.5] m"),
@@ -48,6 +55,7 @@ class WorldSettings:
             ("gear_max_force", self.gear_max_force > 0.0, "> 0"),
             ("gear_erp", 0.0 <= self.gear_erp <= 1.0, "in [0, 1]"),
             ("contact_threshold", self.contact_threshold >= 0.0, ">= 0"),
+            ("contact_processing_threshold", 0.0 <= self.contact_processing_threshold <= 1.0, "in [0, 1] m"),
             ("wall_diagonals", self.wall_diagonals in DIAGONALS, f"one of {DIAGONALS}"),
         ]
         for name, ok, allowed in checks:
@@ -113,6 +121,20 @@ def quaternion_from_matrix(rot: np.ndarray) -> np.ndarray:
     return qa / np.linalg.norm(qa)
 
 
+def body_wall_reach(robot: RobotConfig, network: PipeNetwork) -> float:
+    """m, an upper bound of how far from the centreline the body's box can reach while its modules are on the
+    wall: the corner of its square section, plus its ends swinging by the modules' tilt limit, plus the
+    centreline's sagitta over half the body in the tightest bend, plus the body's shift off the axis (at most
+    twice the spring travel: toward a point between two modules each compresses by half the shift)."""
+    b, m = robot.body, robot.module
+    half = b.length / 2.0
+    corner = math.hypot(b.width / 2.0, b.width / 2.0)
+    swing = half * math.sin(m.tilt_limit)
+    radii = [sec.radius for sec in network.sections if hasattr(sec, "radius")]
+    sagitta = max((r - math.sqrt(max(r * r - half * half, 0.0)) for r in radii), default=0.0)
+    return corner + swing + sagitta + 2.0 * m.spring.max_compression
+
+
 def insertion_rotation(network: PipeNetwork, s: float, mu: float) -> np.ndarray:
     """Body rotation at arc length s: x along the tangent, y (module A) at angle mu from n about t."""
     f = network.frame_at(s)
@@ -157,6 +179,7 @@ class SimWorld:
         p.resetSimulation(physicsClientId=c)
         p.setGravity(0.0, 0.0, -self.settings.gravity, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.settings.solver_iterations,
+                                    solverResidualThreshold=self.settings.solver_residual_threshold,
                                     deterministicOverlappingPairs=1, physicsClientId=c)
         self._pipe_ids = []
         for mesh in self._meshes:
@@ -216,7 +239,13 @@ class SimWorld:
         t = self.robot.module.track
         for link in [-1, *all_joints]:
             p.changeDynamics(rid, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             contactProcessingThreshold=self.settings.contact_processing_threshold,
                              physicsClientId=c)
+        if body_wall_reach(self.robot, self.network) < self.network.inner_radius:
+            # The box cannot reach the wall while the modules hold it (body_wall_reach): its collision pair
+            # with the wall would only cost time (about 10 % of a physics step).
+            for pipe in self._pipe_ids:
+                p.setCollisionFilterPair(rid, pipe, -1, -1, 0, physicsClientId=c)
         for row in self._rollers:
             for j in row:
                 # axle = link z: friction across the track scaled by the lateral ratio (sideways compliance)
@@ -229,6 +258,7 @@ class SimWorld:
                              physicsClientId=c)
             p.changeDynamics(rid, j_tilt, jointLowerLimit=-lim, jointUpperLimit=lim, physicsClientId=c)
             p.resetJointState(rid, j_slide, self.preload, 0.0, physicsClientId=c)
+        self._seat_modules()
         for j in self._yaws:
             p.changeDynamics(rid, j, jointLowerLimit=-yaw.limit, jointUpperLimit=yaw.limit, physicsClientId=c)
         self._gears = []
@@ -253,6 +283,21 @@ class SimWorld:
                                        maxForce=self.settings.gear_max_force, erp=self.settings.gear_erp,
                                        physicsClientId=c)
                     self._yaw_links.append(g)
+
+    def _seat_modules(self) -> None:
+        """Extend each module from the preload until its nearest roller touches the wall mesh.
+
+        The preload is computed for the round pipe; the faceted wall lies up to r (1 / cos(pi / facets) - 1)
+        (0.3 mm at 48 facets) farther out between facet middles. A roller left that far off would spring out
+        and hit the wall in the first step, since contact points farther than contact_processing_threshold
+        are not solved."""
+        c, rid = self._client, self._robot
+        for j_slide, row in zip(self._slides, self._rollers, strict=True):
+            gaps = [pt[8] for pipe in self._pipe_ids for j in row
+                    for pt in p.getClosestPoints(rid, pipe, SEATING_SEARCH, linkIndexA=j, physicsClientId=c)]
+            if gaps and min(gaps) > 0.0:
+                q = p.getJointState(rid, j_slide, physicsClientId=c)[0]
+                p.resetJointState(rid, j_slide, max(q - min(gaps), 0.0), 0.0, physicsClientId=c)
 
     # ------------------------------------------------------------------ stepping
     def _apply_springs(self) -> None:
