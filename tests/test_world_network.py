@@ -1,4 +1,5 @@
-"""Slow: the whole paper network driven by the real 3-OOD (bench/paper_run.py), every 15 degrees of mu."""
+"""Slow: the whole paper network driven by the real 3-OOD (bench/paper_run.py), every 15 degrees of mu, at the
+shipped torque exchange rate (config/params/sim.yaml)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+import yaml
 from conftest import REPO
 
 sys.path.insert(0, str(REPO / "bench"))
@@ -13,12 +15,15 @@ from paper_run import COL_OFFSET, COL_S, COL_T, V_MEAN, kim_errors, paper_networ
 
 pytestmark = pytest.mark.slow
 ROBOT = paper_robot()
+CONTROL_RATE = yaml.safe_load((REPO / "config" / "params" / "sim.yaml").read_text())[
+    "mpc3_sim"]["ros__parameters"]["control_rate_hz"]
 _RUNS: dict[float, object] = {}
 
 
 def _run(mu_deg: float):
     if mu_deg not in _RUNS:   # the accuracy test reuses the passing test's run
-        _RUNS[mu_deg] = paper_run(mu_deg, robot=ROBOT, network=paper_network(), max_time=80.0)
+        _RUNS[mu_deg] = paper_run(mu_deg, robot=ROBOT, network=paper_network(), max_time=80.0,
+                                  control_rate_hz=CONTROL_RATE)
     return _RUNS[mu_deg]
 
 
@@ -38,12 +43,11 @@ def test_passes_the_whole_network(mu_deg):
 @pytest.mark.parametrize("mu_deg", [
     0.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 30 -> 33.4 deg by the U-bend (a real moment: mu = 30 is not mirror-symmetric):"
-               " elbow B +1.85 %, U-bend A +2.05 %, C -2.65 % off Kim at the commanded mu (control 240 Hz),"
-               " see docs/sim_physics.md")),
+        reason="the robot rolls 30 -> 35.5 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.38 %,"
+               " B +1.71 %, C -3.95 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow B +2.37 % (sag); the robot rolls 60 -> 64.8 deg: U-bend A +3.20 %, C -2.74 % off Kim at the"
-               " commanded mu (control 240 Hz), see docs/sim_physics.md")),
+        reason="the robot rolls 60 -> 52 deg (either sign, run to run) by the U-bend: A -4.86 %, C +4.60 % off Kim"
+               " at the commanded mu (elbow within 1.44 %), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     res = _run(mu_deg)
@@ -56,8 +60,9 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
     0.0,
     30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the body heading breaks the mirror symmetry (A -2.08 %, B +1.60 % at the measured mu,"
-               " control 240 Hz; the sign of the A/C split is the branch), see docs/sim_physics.md")),
+        reason="elbow: the body heading breaks the mirror symmetry; on one branch C -2.72 % at the measured mu,"
+               " on the other within 0.7 % (which branch a run takes changes with tiny changes), see"
+               " docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
     res = _run(mu_deg)
