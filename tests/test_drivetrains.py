@@ -123,7 +123,7 @@ def test_rigid_forces_equal_speeds_and_loads_the_held_track():
     assert np.allclose(w, W_EQUAL, rtol=1e-3)
     assert tau[2] > tau[1] > tau[0]
     d = make("rigid")
-    w, tau = run_free(d, np.zeros(3), held=[0], seconds=1.0)
+    w, tau = run_free(d, np.zeros(3), held=[0], seconds=3.0)
     assert tau[0] > 1.0 and tau[0] > 10 * max(abs(tau[1]), abs(tau[2]))
     assert d.motor_state.saturated
 

@@ -23,9 +23,10 @@ mpc3_differential:
     servo_kp: 0.0024                  # N m s/rad
     servo_ki: 0.1                     # N m/rad
     acceleration_filter_time_constant: 0.01   # s
-    rigid_stiffness: 10.0             # N m/rad, rigid drivetrain track-to-shaft coupling
-    rigid_damping: 0.2                # N m s/rad
-    rigid_shaft_inertia: 0.0005       # kg m^2
+    # rigid: the couplings act through the 30 Hz exchange, so K dt^2 / J and C dt / J (J = 1.5e-3 kg m^2, a
+    # slipping track) must stay below about 1: 10 N m/rad and 0.2 N m s/rad oscillated and threw the robot out
+    rigid_stiffness: 1.0              # N m/rad, rigid drivetrain track-to-shaft coupling
+    rigid_damping: 0.02               # N m s/rad
     track_radius: 0.04                # m, D_s / 2 = 80 mm / 2
     design_orientation_deg: 0.0       # predefined: bend speeds computed for this orientation
     network_config: networks/paper.yaml

@@ -21,7 +21,7 @@ mpc3_monitor:
     discovery_period: 0.5
     history_depth: 0           # KEEP_ALL
     executor: events
-    drain_timeout: 2.0
+    drain_timeout: 10.0
     scenario: manual
     robot_config: robot.yaml
     orientation_deg: 0.0

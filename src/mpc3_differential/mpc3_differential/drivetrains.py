@@ -8,11 +8,14 @@ applies to the tracks. Each owns its virtual shafts and its motor(s), and report
               tau_O = (k / 3j) tau_u - M_eff domega_O/dt (M_eff from the side gear inertias; 0 without them).
 - mrinspect:  the cascaded differential (mrinspect.py). omega_u = (k/j)(omega_Z/2 + omega_X/4 + omega_Y/4);
               tau = (k/j) tau_u (1/2, 1/4, 1/4) - M_eff domega_O/dt.
-- rigid:      one shaft, no differential. A virtual shaft (angle phi, output side, inertia J_s) driven by the motor
-              through k/j, coupled to each track i by a stiff spring-damper:
-                  tau_i = K (phi - theta_i) + C (dphi/dt - omega_i),
-                  J_s d2phi/dt2 = (k/j) tau_u - sum_i tau_i,   omega_u = (k/j) dphi/dt,
-              theta_i the integrated track angles. The shaft is integrated implicitly (backward Euler).
+- rigid:      one shaft, no differential. A massless shaft (angle phi, output side) driven by the motor through
+              k/j and tied to each track i by a torsion spring-damper, tau_i = K (phi - theta_i) + C (dphi/dt -
+              omega_i), theta_i the integrated track angles. Massless, the shaft sits where the three couplings
+              balance the motor: phi = mean(theta) + (k/j) tau_u / (3K), so
+                  tau_i = (k/j) tau_u / 3 + K (mean(theta) - theta_i) + C (mean(omega) - omega_i),
+                  omega_u = (k/j) mean(omega).
+              The couplings act through the torque exchange, sampled every dt: K dt^2 / J and C dt / J (J the
+              track's own 1.5e-3 kg m^2, when it slips) must stay below about 1, which bounds how rigid it can be.
 - predefined: three independently speed-controlled tracks (three motors), setpoints the Kim et al. bend speeds
               for the one design orientation mu_d, computed from the robot's arc length s:
                   omega_i,set = v_i(s, mu_d, v) / r_s,   v = (j/k) omega_u,set r_s,
@@ -67,9 +70,8 @@ class DrivetrainParams:
     max_speed: float = DEFAULT_MAX_SPEED
     max_acceleration: float = DEFAULT_MAX_ACCELERATION
     acceleration_filter_time_constant: float = 0.01  # s, low-pass on the measured track accelerations
-    rigid_stiffness: float = 10.0     # N m/rad
-    rigid_damping: float = 0.2        # N m s/rad
-    rigid_shaft_inertia: float = 5e-4  # kg m^2, output side
+    rigid_stiffness: float = 1.0      # N m/rad, K dt^2 / J = 0.74 at a 30 Hz exchange
+    rigid_damping: float = 0.02       # N m s/rad, C dt / J = 0.44
     track_radius: float = 0.040       # m, sprocket radius D_s / 2
     design_orientation: float = 0.0   # rad
 
@@ -186,7 +188,7 @@ class GearTrainDrivetrain(SingleMotorDrivetrain):
 
 
 class RigidDrivetrain(SingleMotorDrivetrain):
-    """One shaft, all three tracks on it through stiff spring-dampers (the sim takes torques, not constraints)."""
+    """One shaft, all three tracks on it through torsion spring-dampers (the sim takes torques, not constraints)."""
 
     name = "rigid"
 
@@ -194,38 +196,27 @@ class RigidDrivetrain(SingleMotorDrivetrain):
         super().__init__(params)
         self.ratio = params.k / params.j          # input speed / shaft speed
         self.track_angles = np.zeros(3)
-        self.shaft_angle = 0.0
         self.shaft_speed = 0.0
         self._speeds = np.zeros(3)
-        self._started = False
 
     def step(self, track_speeds: np.ndarray, command: float, dt: float) -> np.ndarray:
         p = self.params
-        w = track_speeds
-        if not self._started:
-            self.shaft_speed = float(np.mean(w))
-            self._started = True
+        w = np.asarray(track_speeds, dtype=float)
         self.track_angles += w * dt
         self._speeds[:] = w
+        self.shaft_speed = float(np.mean(w))
         tau_u = self.motor.step(command, self.ratio * self.shaft_speed, dt)
-        if dt > 0.0:
-            k, c, inertia = p.rigid_stiffness, p.rigid_damping, p.rigid_shaft_inertia
-            drive = self.ratio * tau_u - k * float(np.sum(self.shaft_angle - self.track_angles)) \
-                + c * float(np.sum(w))
-            self.shaft_speed = (inertia * self.shaft_speed + dt * drive) / (inertia + 3.0 * dt * (c + k * dt))
-            self.shaft_angle += self.shaft_speed * dt
-        self.torques = p.rigid_stiffness * (self.shaft_angle - self.track_angles) \
-            + p.rigid_damping * (self.shaft_speed - w)
+        self.torques = (self.ratio * tau_u / 3.0
+                        + p.rigid_stiffness * (float(np.mean(self.track_angles)) - self.track_angles)
+                        + p.rigid_damping * (self.shaft_speed - w))
         self.output_speed_estimate[:] = self.shaft_speed
         return self.torques
 
     def reset(self) -> None:
         self.motor.reset()
         self.track_angles[:] = 0.0
-        self.shaft_angle = 0.0
         self.shaft_speed = 0.0
         self._speeds[:] = 0.0
-        self._started = False
         self.torques = np.zeros(3)
 
     def gear_report(self) -> GearReport:

@@ -64,8 +64,6 @@ SPECS: tuple[ParamSpec, ...] = (
               1e-3, 1e5),
     ParamSpec("rigid_damping", _D.rigid_damping, "rigid drivetrain: track-to-shaft damping, N m s/rad",
               0.0, 1e3),
-    ParamSpec("rigid_shaft_inertia", _D.rigid_shaft_inertia, "rigid drivetrain: shaft inertia, kg m^2",
-              1e-8, 10.0),
     ParamSpec("track_radius", _D.track_radius, "sprocket radius D_s / 2 (predefined speeds), m", 1e-3, 1.0),
     ParamSpec("design_orientation_deg", 0.0, "predefined: orientation the bend speeds are computed for, deg",
               -360.0, 360.0),
@@ -114,6 +112,6 @@ def drivetrain_params(values: dict[str, object]) -> DrivetrainParams:
         max_acceleration=float(v["max_acceleration"]),
         acceleration_filter_time_constant=float(v["acceleration_filter_time_constant"]),
         rigid_stiffness=float(v["rigid_stiffness"]), rigid_damping=float(v["rigid_damping"]),
-        rigid_shaft_inertia=float(v["rigid_shaft_inertia"]), track_radius=float(v["track_radius"]),
+        track_radius=float(v["track_radius"]),
         design_orientation=math.radians(float(v["design_orientation_deg"])),
     )

@@ -412,14 +412,23 @@ def _text(value: object) -> str:
     return "" if value is None else str(value)
 
 
-def drain(node: MonitorNode, executor: Any, timeout: float) -> None:
-    """Record what is still queued: spin until two waits in a row bring nothing, at most `timeout` s."""
-    deadline = time.monotonic() + timeout
-    quiet, before = 0, node.messages_recorded
-    while quiet < 2 and time.monotonic() < deadline:
+DRAIN_QUIET = 0.25   # s wall without a recorded message: the queues are empty
+
+
+def drain(node: MonitorNode, executor: Any, timeout: float, quiet: float = DRAIN_QUIET) -> None:
+    """Record what is still queued: spin until nothing was recorded for `quiet` s, at most `timeout` s.
+
+    Quiet is measured in time, not in spins: a spin may serve a callback that records nothing (the clock of
+    use_sim_time, a timer), and counting those as quiet closed the bag on a backlog of thousands of messages
+    when the monitor had fallen seconds behind a fast lockstep run."""
+    now = time.monotonic()
+    deadline, last = now + timeout, now
+    before = node.messages_recorded
+    while now < deadline and now - last < quiet:
         executor.spin_once(timeout_sec=0.05)
-        quiet = quiet + 1 if node.messages_recorded == before else 0
-        before = node.messages_recorded
+        now = time.monotonic()
+        if node.messages_recorded != before:
+            before, last = node.messages_recorded, now
 
 
 def main(args: list[str] | None = None) -> int:

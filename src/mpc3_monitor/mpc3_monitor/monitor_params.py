@@ -57,7 +57,7 @@ SPECS: tuple[ParamSpec, ...] = (
               0, 100000),
     ParamSpec("executor", "events",
               "rclpy executor: events (the C++ EventsExecutor, fast) or single_threaded.", choices=EXECUTORS),
-    ParamSpec("drain_timeout", 2.0,
+    ParamSpec("drain_timeout", 10.0,
               "On SIGINT/SIGTERM: wall seconds at most to record what is still queued before closing the bag.",
               0.0, 60.0, unit="s"),
     # run description, written to the bag's custom data

@@ -90,6 +90,7 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
 
 
 # Topics the recorder must have subscribed before the sim takes its first step.
+COMMAND_TOPIC = "/mpc3/motor/command"
 RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
                   "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
 
@@ -113,7 +114,7 @@ class _Watcher:
         latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # only the newest state matters
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.command_pub = self.node.create_publisher(Float64, "/mpc3/motor/command", reliable)
+        self.command_pub = self.node.create_publisher(Float64, COMMAND_TOPIC, reliable)
         self.sim_time = 0.0
         self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
         self.finished = False
@@ -187,14 +188,29 @@ def resume_sim(node, spin, timeout: float) -> None:
         node.destroy_client(client)
 
 
-def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float) -> None:
-    """Hold the sim (started paused) until the recorder subscribes to its topics, then resume it: the bag then
-    starts at the first step. Raises ScenarioFailedError if a node dies or it takes longer than `timeout` s."""
+def command_delivered(node, command_pub) -> bool:
+    """True once the differential subscribes to the motor command and this publisher has matched every
+    subscriber the graph shows (discovery can take seconds on a loaded machine: a command sent before the match
+    never reaches the differential, which then holds the motor at zero and the robot "stalls")."""
+    subs = node.get_subscriptions_info_by_topic(COMMAND_TOPIC)
+    return (any(info.node_name == "mpc3_differential" for info in subs)
+            and command_pub.get_subscription_count() >= len(subs))
+
+
+def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float, command_pub=None) -> None:
+    """Hold the sim (started paused) until the recorder subscribes to its topics (and, given `command_pub`, the
+    differential gets the motor command), then resume it: the bag then starts at the first step. Raises
+    ScenarioFailedError if a node dies or it takes longer than `timeout` s."""
     deadline = time.monotonic() + timeout
     while not recorder_ready(node):
         _check_alive(procs, logs)
         if time.monotonic() > deadline:
             raise ScenarioFailedError(f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)} in {timeout} s")
+        spin(0.05)
+    while command_pub is not None and not command_delivered(node, command_pub):
+        _check_alive(procs, logs)
+        if time.monotonic() > deadline:
+            raise ScenarioFailedError(f"the differential did not subscribe to {COMMAND_TOPIC} in {timeout} s")
         spin(0.05)
     resume_sim(node, spin, timeout=30.0)
 
@@ -240,7 +256,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     try:
         for name in ("monitor", "differential", "sim"):
             procs[name] = start(commands[name], env, logs[name])
-        wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, scenario.stop.max_wall_time)
+        wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, scenario.stop.max_wall_time,
+                            watcher.command_pub)
         last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
         next_refresh = 0.0

@@ -3,6 +3,7 @@ compression, the path in 3-D; and the comparison of several runs."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,12 @@ from .pipeline import BagResult
 
 COLOURS = ("tab:red", "tab:blue", "tab:green")
 DPI = 110
+
+
+def _mean_or_nan(values: list[float]) -> float:
+    """Mean of the finite values; NaN (a missing bar) when there are none, without numpy's empty-slice warning."""
+    finite = [v for v in values if np.isfinite(v)]
+    return float(np.mean(finite)) if finite else math.nan
 
 
 def _pyplot() -> Any:
@@ -134,8 +141,7 @@ def comparison_figures(results: Sequence[BagResult], rows: Sequence[dict[str, An
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), layout="constrained")
     for j, group in enumerate(groups):
-        ape = [np.nanmean([r["ape_pct"] for r in rows if r["bag"] == n and r["group"] == group] or [np.nan])
-               for n in names]
+        ape = [_mean_or_nan([r["ape_pct"] for r in rows if r["bag"] == n and r["group"] == group]) for n in names]
         work = [np.nansum([r["friction_work_j"] for r in rows if r["bag"] == n and r["group"] == group])
                 for n in names]
         axes[0].bar(x + (j - 0.5) * 0.4, ape, 0.4, label=group)
