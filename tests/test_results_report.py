@@ -233,3 +233,25 @@ def test_write_results_copies_figures(runs, tmp_path):
 def test_no_runs_renders_a_report_that_says_so():
     md = rr.render_results([], FACTS)
     assert "No analysed 3-OOD run of the paper network." in md and "No analysed run." in md
+
+
+def test_target_at_the_measured_orientation_follows_the_robots_roll(tmp_path, network, network_path):
+    """The tracks follow Kim at 35 deg while the run was commanded at 30 deg (the robot rolled): the bends miss
+    against the commanded mu and match at the measured one, and the report says so with the orientation."""
+    run = bf.constant_speed_run(network, math.radians(35.0), V, rate_hz=RATE)
+    custom = bf.run_custom_data(network_path, 30.0, drivetrain="ood3", scenario="paper_mu30_ood3")
+    custom["mpc3.nominal_speed"] = repr(V)
+    bag = bf.write_bag(tmp_path / "rolled", run, custom)
+    facts = rr.RunFacts(name="paper_mu30_ood3", family=rr.PAPER_FAMILY, scenario="paper_mu30",
+                        drivetrain="ood3", orientation_deg=30.0, bag=bag, ok=True, wall_time=10.0)
+    commanded = analyze_bags([bag], tmp_path / "a", AnalysisOptions(figures=False)).bags[0]
+    measured = analyze_bags([bag], tmp_path / "b", AnalysisOptions(figures=False, measured_mu=True)).bags[0]
+    runs = [rr.ReportRun(facts, commanded, measured_mu=measured)]
+    at_commanded = {r["group"]: r for r in rr.target_rows(runs)}
+    at_measured = {r["group"]: r for r in rr.target_rows(runs, measured_mu=True)}
+    assert at_commanded["bends"]["ape_pct"] > 1.0
+    assert at_measured["bends"]["ape_pct"] < 0.1 and at_measured["bends"]["passed"]
+    text = rr.render_results(runs, rr.SweepFacts("sweep", "rev", "date", "machine", "runs"))
+    assert "### Target at the measured orientation" in text
+    assert "mu = 30 deg: 35.00 deg" in text
+    assert "The same at the measured orientation: 2 of 2 rows meet the target" in text

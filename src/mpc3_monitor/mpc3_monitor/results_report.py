@@ -49,6 +49,8 @@ class ReportRun:
     facts: RunFacts
     result: BagResult | None = None  # None: no bag, or its analysis failed
     analysis_error: str = ""
+    # the 3-OOD paper runs analysed again with Kim's theory at the orientation the sim measured, sample by sample
+    measured_mu: BagResult | None = None
 
 
 @dataclass(frozen=True)
@@ -109,16 +111,19 @@ def reproduction_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
     return rows
 
 
-def target_rows(runs: Sequence[ReportRun], drivetrain: str = REPRODUCTION_DRIVETRAIN) -> list[dict[str, Any]]:
+def target_rows(runs: Sequence[ReportRun], drivetrain: str = REPRODUCTION_DRIVETRAIN,
+                measured_mu: bool = False) -> list[dict[str, Any]]:
     """Per orientation and group: our APE (mean and max over the tracks) against the target; passed is None
-    when the APE could not be computed (no steady samples)."""
+    when the APE could not be computed (no steady samples). `measured_mu`: the APE against Kim's theory at the
+    orientation the sim measured (ReportRun.measured_mu) instead of the commanded one."""
     rows = []
     for run in runs:
         f = run.facts
-        if f.family != PAPER_FAMILY or f.drivetrain != drivetrain or run.result is None:
+        result = run.measured_mu if measured_mu else run.result
+        if f.family != PAPER_FAMILY or f.drivetrain != drivetrain or result is None:
             continue
         for group in paper.GROUPS:
-            st = group_stats(run.result, group)
+            st = group_stats(result, group)
             if st is None:
                 continue
             ape = st.steady.ape_mean
@@ -210,13 +215,17 @@ def _where(row: Mapping[str, Any]) -> str:
 
 
 def findings(targets: Sequence[Mapping[str, Any]], drivetrains: Sequence[Mapping[str, Any]],
-             runs: Sequence[ReportRun]) -> list[str]:
-    """Statements computed from the rows (each one only when its numbers exist)."""
+             runs: Sequence[ReportRun], measured: Sequence[Mapping[str, Any]] = ()) -> list[str]:
+    """Statements computed from the rows (each one only when its numbers exist); `measured`: target_rows at
+    the measured orientation."""
     out: list[str] = []
-    judged = [r for r in targets if r["passed"] is not None]
-    if judged:
+    for rows, what in ((targets, "Paper reproduction (3-OOD)"),
+                       (measured, "The same at the measured orientation")):
+        judged = [r for r in rows if r["passed"] is not None]
+        if not judged:
+            continue
         failed = [r for r in judged if not r["passed"]]
-        text = (f"Paper reproduction (3-OOD): {len(judged) - len(failed)} of {len(judged)} rows meet the target "
+        text = (f"{what}: {len(judged) - len(failed)} of {len(judged)} rows meet the target "
                 f"(APE <= {paper.TARGET_APE['straights']:g}% in straights, <= {paper.TARGET_APE['bends']:g}% in "
                 "bends)")
         if failed:
@@ -322,6 +331,20 @@ def _figure(figures: Mapping[str, str], key: str, caption: str) -> str:
     return f"![{caption}]({figures[key]})" if key in figures else ""
 
 
+def _bend_orientations(runs: Sequence[ReportRun]) -> dict[float, float]:
+    """deg, per commanded orientation: the circular mean of the measured mu while the robot is in a bend."""
+    out = {}
+    for mu, run in _paper_runs(runs).items():
+        result = run.result
+        if result is None:
+            continue
+        kinds = np.array([result.params.network.sections[i].kind for i in result.section])
+        mask = kinds == "bend"
+        if np.any(mask):
+            out[mu] = math.degrees(float(np.angle(np.exp(1j * result.data.mu[mask]).mean()))) % 360.0
+    return out
+
+
 def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mapping[str, str] | None = None) -> str:
     """The whole of docs/results.md. `figures`: figure key (e.g. 'paper_mu0_ood3_speeds', 'drivetrains') ->
     path relative to the Markdown file."""
@@ -375,6 +398,18 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
                  f"<= {r['target_pct']:g}", _verdict(r["passed"])] for r in targets]
         lines += [markdown_table(["orientation", "group", "APE (%)", "worst track APE (%)", "paper APE (%)",
                                   "target (%)", "result"], body), ""]
+    measured = target_rows(runs, measured_mu=True)
+    if measured:
+        lines += ["### Target at the measured orientation", "",
+                  "The same rows with Kim's theory evaluated sample by sample at the orientation mu the sim "
+                  "measured from the body pose, not at the commanded one: the passive robot rolls a few degrees "
+                  "about its axis in the bends (docs/sim_physics.md), and each track's theoretical speed "
+                  "follows its actual angle. Mean measured orientation while the body centre is in a bend: "
+                  + "; ".join(f"{_mu(mu)}: {fmt(m)} deg" for mu, m in _bend_orientations(runs).items()) + ".", ""]
+        body = [[_mu(r["mu_deg"]), r["group"], fmt(r["ape_pct"]), fmt(r["ape_max_pct"]),
+                 f"<= {r['target_pct']:g}", _verdict(r["passed"])] for r in measured]
+        lines += [markdown_table(["orientation", "group", "APE (%)", "worst track APE (%)", "target (%)",
+                                  "result"], body), ""]
 
     trav = traversal_rows(runs)
     if trav:
@@ -423,7 +458,7 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
             lines += [fig, ""]
     else:
         lines += ["No analysed run.", ""]
-    found = findings(targets, dts, runs)
+    found = findings(targets, dts, runs, target_rows(runs, measured_mu=True))
     if found:
         lines += ["### What the numbers show", ""] + [f"- {s}" for s in found] + [""]
     return "\n".join(lines)

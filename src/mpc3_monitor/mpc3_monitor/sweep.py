@@ -24,7 +24,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .cli_types import positive_float, positive_int
-from .results_report import LOW_FRICTION_FAMILY, PAPER_FAMILY, ReportRun, RunFacts, SweepFacts
+from .results_report import (
+    LOW_FRICTION_FAMILY,
+    PAPER_FAMILY,
+    REPRODUCTION_DRIVETRAIN,
+    ReportRun,
+    RunFacts,
+    SweepFacts,
+)
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 DRIVETRAINS = ("ood3", "rigid", "mrinspect", "predefined")
@@ -174,6 +181,9 @@ def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures
             try:
                 report = analyze_bags([job.bag], analysis_dir / job.name, AnalysisOptions(figures=figures))
                 run.result = report.bags[0]
+                if job.family == PAPER_FAMILY and job.drivetrain == REPRODUCTION_DRIVETRAIN:
+                    run.measured_mu = analyze_bags([job.bag], analysis_dir / f"{job.name}_measured_mu",
+                                                   AnalysisOptions(figures=False, measured_mu=True)).bags[0]
             except AnalysisError as exc:
                 run.analysis_error = str(exc).splitlines()[0]
         else:
