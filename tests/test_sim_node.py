@@ -263,8 +263,14 @@ def test_realtime_mode_applies_latest_torques(node_env, tmp_path, rclpy_context)
     with start_sim(node_env, tmp_path, mode="realtime", real_time_factor=4.0) as sim:
         r = Replier(rclpy_context, law=lambda n: (0.5, 0.25, 0.0))
         try:
-            r.wait(lambda: len(r.joints) >= 120, what="120 joint states")
-            assert [joint(r.joints[-1], t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0]
+            # the first steps go limp until the sim has discovered the replier: wait for applied torques
+            def applied() -> bool:
+                return bool(r.joints) and [joint(r.joints[-1], t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0]
+
+            r.wait(lambda: len(r.joints) >= 120 and applied(), what="120 joint states, the last with the torques")
+            n = len(r.joints)
+            r.wait(lambda: len(r.joints) >= n + 30, what="30 more joint states")
+            assert all([joint(m, t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0] for m in r.joints[n:n + 30])
             r.wait(lambda: r.topics["/diagnostics"] and r.last_diagnostics()["steps"] != "0", what="diagnostics")
             assert r.last_diagnostics()["mode"] == "realtime"
         finally:

@@ -43,11 +43,12 @@ def test_passes_the_whole_network(mu_deg):
 @pytest.mark.parametrize("mu_deg", [
     0.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 30 -> 35.5 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.38 %,"
-               " B +1.71 %, C -3.95 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
+        reason="the robot rolls 30 -> 35.4 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.41 %,"
+               " B +1.68 %, C -3.93 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 60 -> 52 deg (either sign, run to run) by the U-bend: A -4.86 %, C +4.60 % off Kim"
-               " at the commanded mu (elbow within 1.44 %), see docs/sim_physics.md")),
+        reason="the robot rolls 60 -> 64.6 deg (either sign, run to run) by the U-bend: A +2.86 %, C -2.94 % off Kim"
+               " at the commanded mu; the elbow -1.90 / +1.51 / +1.40 % (its A/C split is bistable), see"
+               " docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     res = _run(mu_deg)
@@ -60,7 +61,7 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
     0.0,
     30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the body heading breaks the mirror symmetry; on one branch C -2.72 % at the measured mu,"
+        reason="elbow: the body heading breaks the mirror symmetry; on one branch A -2.36 % at the measured mu,"
                " on the other within 0.7 % (which branch a run takes changes with tiny changes), see"
                " docs/sim_physics.md")),
 ])

@@ -36,7 +36,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("solver_residual_threshold", 1e-4,
               "The solver stops iterating once its residual falls below this (Bullet's solverResidualThreshold).",
               1e-12, 1.0),
-    ParamSpec("contact_processing_threshold", 2e-5,
+    ParamSpec("contact_processing_threshold", 3e-5,
               "Contact points of the robot farther than this from the wall stay out of the solver (m).",
               0.0, 1.0, unit="m"),
     ParamSpec("real_time_factor", 1.0, "realtime mode: sim seconds per wall second.", 0.01, 100.0,

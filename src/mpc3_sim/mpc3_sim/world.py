@@ -41,7 +41,7 @@ class WorldSettings:
     contact_threshold: float = 1e-4    # m, contact points farther apart than this are speculative and ignored
     # m, contact points of the robot farther from the wall than this stay out of the solver (Bullet's
     # contactProcessingThreshold; its default, a huge value, solves every speculative point of the manifold)
-    contact_processing_threshold: float = 2e-5
+    contact_processing_threshold: float = 3e-5
 
     def __post_init__(self) -> None:
         checks = [
