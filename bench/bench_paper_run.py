@@ -26,6 +26,7 @@ import yaml
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc3_monitor.scenario import run_scenario, scenario_path
 from mpc3_sim.config import load_scenario
+from mpc3_sim.sim_params import world_settings_values
 from mpc3_sim.world import WorldSettings
 from paper_run import paper_run
 
@@ -38,13 +39,7 @@ def sim_settings(scenario) -> WorldSettings:
     """The WorldSettings the sim node uses: its params file, then the scenario's rates."""
     doc = yaml.safe_load((REPO / "config" / "params" / "sim.yaml").read_text())
     params = doc["mpc3_sim"]["ros__parameters"]
-    default = WorldSettings()
-    return WorldSettings(physics_rate_hz=scenario.sim.physics_rate_hz,
-                         solver_iterations=int(params.get("solver_iterations", default.solver_iterations)),
-                         solver_residual_threshold=float(params.get("solver_residual_threshold",
-                                                                    default.solver_residual_threshold)),
-                         contact_processing_threshold=float(params.get("contact_processing_threshold",
-                                                                       default.contact_processing_threshold)))
+    return WorldSettings(**world_settings_values({**params, "physics_rate_hz": scenario.sim.physics_rate_hz}))
 
 
 def main() -> int:

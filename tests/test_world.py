@@ -203,3 +203,12 @@ def test_body_collision_with_the_wall_is_dropped_only_where_it_cannot_happen(pap
     narrow = network()
     narrow.inner_radius = reach - 1e-3
     assert body_wall_reach(ROBOT, narrow) >= narrow.inner_radius
+
+
+def test_sim_parameter_defaults_are_the_world_defaults():
+    """The sim node's parameter table and WorldSettings state the physics defaults twice (the table is pure, the
+    world imports pybullet); they must agree, and a params-file value must reach the world."""
+    from mpc3_sim.sim_params import world_settings_values
+
+    assert WorldSettings(**world_settings_values({})) == WorldSettings()
+    assert WorldSettings(**world_settings_values({"solver_iterations": 7})).solver_iterations == 7

@@ -419,8 +419,8 @@ def drain(node: MonitorNode, executor: Any, timeout: float, quiet: float = DRAIN
     """Record what is still queued: spin until nothing was recorded for `quiet` s, at most `timeout` s.
 
     Quiet is measured in time, not in spins: a spin may serve a callback that records nothing (the clock of
-    use_sim_time, a timer), and counting those as quiet closed the bag on a backlog of thousands of messages
-    when the monitor had fallen seconds behind a fast lockstep run."""
+    use_sim_time, a timer), and counting those as quiet closed a bag about 1,300 messages (7 s of sim time)
+    short when the monitor had fallen behind a fast lockstep run."""
     now = time.monotonic()
     deadline, last = now + timeout, now
     before = node.messages_recorded

@@ -458,7 +458,7 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
             lines += [fig, ""]
     else:
         lines += ["No analysed run.", ""]
-    found = findings(targets, dts, runs, target_rows(runs, measured_mu=True))
+    found = findings(targets, dts, runs, measured)
     if found:
         lines += ["### What the numbers show", ""] + [f"- {s}" for s in found] + [""]
     return "\n".join(lines)

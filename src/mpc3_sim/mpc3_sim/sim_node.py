@@ -44,7 +44,7 @@ from .lockstep import (
 )
 from .markers import RobotMarkers, pipe_markers
 from .param_table import declare_validated
-from .sim_params import SPECS, SimParams, check_value, validate
+from .sim_params import SPECS, SimParams, check_value, validate, world_settings_values
 
 # Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
 # resent (reliable) instead of finding it overwritten; 1000 steps is 8 s of sim at 120 Hz.
@@ -79,9 +79,7 @@ def build_world(params: SimParams) -> Any:
 
     robot = load_robot(resolve_config_path(params.robot_config))
     network = PipeNetwork.from_config(load_network(resolve_config_path(params.network_config)))
-    settings = WorldSettings(physics_rate_hz=params.physics_rate_hz, solver_iterations=params.solver_iterations,
-                             solver_residual_threshold=params.solver_residual_threshold,
-                             contact_processing_threshold=params.contact_processing_threshold)
+    settings = WorldSettings(**world_settings_values(params.__dict__))
     return SimWorld(robot, network, params.orientation_deg, settings), robot, network
 
 

@@ -57,6 +57,14 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
+# the parameters that are world.WorldSettings fields, under the same names
+WORLD_SETTINGS = ("physics_rate_hz", "solver_iterations", "solver_residual_threshold",
+                  "contact_processing_threshold")
+
+
+def world_settings_values(values: Mapping[str, object]) -> dict[str, object]:
+    """The WorldSettings keyword arguments among parameter `values` (missing ones: the parameter defaults)."""
+    return {name: SPEC_BY_NAME[name].typed(values.get(name, SPEC_BY_NAME[name].default)) for name in WORLD_SETTINGS}
 
 
 def check_value(name: str, value: object) -> str | None:
