@@ -6,7 +6,9 @@ its motor servo holding the input at 120 rpm, i.e. the mean track speed at 12 rp
 sim seconds, wall seconds and the real-time factor (target >= 8x), and per section the mean track speeds over
 its steady part (robot fully inside) against Kim et al. with the targets: straights within 1 %, bends within
 1.5 %: first with the commanded mu and v = 50.27 mm/s (the target), then sample by sample with the measured mu
-(the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v).
+(the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v). For each bend
+it also prints the body's heading off the centreline tangent (the lag behind the bend, docs/sim_physics.md) and
+each front caster's mean yaw against the yaw that rolls its track along its path at the measured mu.
 
     python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 30 Hz
     python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
@@ -17,8 +19,13 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 from paper_run import (
+    COL_S,
     WorldSettings,
+    body_heading_error,
+    front_caster_needed,
+    front_caster_yaws,
     kim_errors,
     paper_network,
     paper_robot,
@@ -51,7 +58,16 @@ def main(argv: list[str] | None = None) -> int:
     control = args.control_rate or settings.physics_rate_hz
     all_ok = True
     for mu in mus:
-        res = paper_run(mu, robot=robot, network=network, settings=settings, control_rate_hz=control, stop_s=stop)
+        probes: list[np.ndarray] = []   # per control step: heading n, b (rad), front caster yaw and needed (rad)
+
+        def probe(world, _torques, probes=probes) -> None:
+            pr = world.progress()
+            probes.append(np.concatenate((body_heading_error(world), front_caster_yaws(world),
+                                          front_caster_needed(world, pr.mu, pr.s))))
+
+        res = paper_run(mu, robot=robot, network=network, settings=settings, control_rate_hz=control, stop_s=stop,
+                        each=probe)
+        diag = np.array(probes)
         rtf = res.real_time_factor
         passed = res.finished or res.stopped
         print(f"mu = {mu:5.1f} deg: {'passed' if passed else 'DID NOT PASS'}; sim {res.sim_time:.2f} s, "
@@ -72,6 +88,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {'':18s}vs Kim at the measured mu (mean {section_mu(res, *windows[idx]):5.1f} deg) and v"
                   f" (mean {meas.mean() * 1e3:5.2f} mm/s): error % {err_m[0]:+5.2f} {err_m[1]:+5.2f} "
                   f"{err_m[2]:+5.2f}  ({'ok' if abs(err_m).max() <= TOLERANCE[kind] else 'MISSED'})")
+            if kind == "bend":
+                lo, hi = windows[idx]
+                sel = (res.rows[:, COL_S] > lo) & (res.rows[:, COL_S] < hi)
+                d = diag[sel].mean(axis=0)
+                yaw, need = np.degrees(d[2:5]), np.degrees(d[5:8])
+                print(f"  {'':18s}body heading off the tangent: n {d[0] * 1e3:+6.1f} b {d[1] * 1e3:+6.1f} mrad;"
+                      f" front caster yaw A/B/C {yaw[0]:+5.1f} {yaw[1]:+5.1f} {yaw[2]:+5.1f} deg, rolling on the"
+                      f" path needs {need[0]:+5.1f} {need[1]:+5.1f} {need[2]:+5.1f}")
     print("all targets met" if all_ok else "some targets MISSED")
     return 0
 

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pybullet
 import yaml
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,7 +39,8 @@ from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E4
 from mpc3_sim.config import load_network, load_robot  # noqa: E402
 from mpc3_sim.config.robot import RobotConfig  # noqa: E402
 from mpc3_sim.geometry import PipeNetwork  # noqa: E402
-from mpc3_sim.kinematics import theoretical_track_speeds  # noqa: E402
+from mpc3_sim.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
+from mpc3_sim.robot_model import MODULES, roller_offsets, yawed_rollers  # noqa: E402
 from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
 
 PAPER_INPUT_SPEED = 4.0 * math.pi              # rad/s, 120 rpm on the input shaft
@@ -140,8 +142,37 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
                               finished, stopped)
 
 
+def body_heading_error(world: SimWorld) -> tuple[float, float]:
+    """rad, the body's x axis off the centreline tangent at its arc length: the components along the local
+    frame's n and b (in a bend curving toward n, a negative n component is a heading lagging behind the bend)."""
+    pr = world.progress()
+    rot = np.array(pybullet.getMatrixFromQuaternion(world.body_state().orientation_xyzw.tolist())).reshape(3, 3)
+    f = world.network.frame_at(pr.s)
+    return float(rot[:, 0] @ f.normal), float(rot[:, 0] @ f.binormal)
+
+
+def front_caster_yaws(world: SimWorld) -> np.ndarray:
+    """(3,) rad, the yaw of each track's front caster roller (NaN without casters)."""
+    yawed = yawed_rollers(world.robot)
+    if not yawed:
+        return np.full(3, np.nan)
+    js = world.joint_state()
+    front = yawed[-1]
+    return np.array([js.position[js.names.index(m.roller_yaw(front))] for m in MODULES])
+
+
+def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
+    """(3,) rad, the front caster yaw that rolls each track along its path at orientation mu and arc length s
+    (kinematics.roller_heading; 0 in a straight)."""
+    x = roller_offsets(world.robot)[-1]
+    sec = world.network.sections[world.network.section_index(min(max(s, 0.0), world.network.length))]
+    if sec.kind != "bend":
+        return np.zeros(3)
+    return roller_heading(sec.radius, world.network.inner_radius, mu, x, sec.plane)
+
+
 __all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings",
-           "differential_values",
+           "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
            "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "section_mu",
            "steady_section_speeds", "theoretical_track_speeds"]
 

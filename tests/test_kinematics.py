@@ -15,6 +15,7 @@ from mpc3_sim.kinematics import (
     kim_track_speeds,
     mean_track_speed,
     robot_path_length,
+    roller_heading,
     theoretical_track_speeds,
     track_angles,
     track_path_radius,
@@ -53,6 +54,29 @@ def test_plane_shifts_the_orientation():
         np.testing.assert_allclose(kim_track_speeds(V, R, r, mu, plane), kim_track_speeds(V, R, r, mu - plane))
     # a bend turning toward b (plane 90 deg) at mu = 90 deg puts track A on its inner side
     np.testing.assert_allclose(kim_track_speeds(V, R, r, math.pi / 2, math.pi / 2)[0], V * (R - r) / R)
+
+
+def test_roller_heading_follows_the_path_geodesic_turn():
+    x = 0.08  # m, the model's front roller
+    # inner (A at mu = 0) and outer side (A at mu = 180 deg): the path runs straight under the track
+    assert roller_heading(R, r, 0.0, x)[0] == pytest.approx(0.0, abs=1e-15)
+    assert roller_heading(R, r, math.pi, x)[0] == pytest.approx(0.0, abs=1e-12)
+    # on the flank the path is a circle of radius R about the bend axis, seen face on: atan(x / R), 10.8 deg
+    assert roller_heading(R, r, math.pi / 2, x)[0] == pytest.approx(math.atan(x / R))
+    assert math.degrees(roller_heading(R, r, math.pi / 2, x)[0]) == pytest.approx(10.82, abs=0.01)
+    # the rear roller turns the other way (the track bends into an arc), the plane shifts the orientation
+    np.testing.assert_allclose(roller_heading(R, r, 0.7, -x), -roller_heading(R, r, 0.7, x))
+    np.testing.assert_allclose(roller_heading(R, r, 1.2, x, plane=0.5), roller_heading(R, r, 0.7, x))
+    # independent geometry: a point x ahead on the module's axis moves on a circle about the bend axis; the
+    # heading is the angle of that circle's tangent, seen in the wall's tangent plane, off the module's axis
+    e_rho, t, b = np.eye(3)[0], np.eye(3)[1], np.eye(3)[2]   # from the bend axis out, travel, the bend axis
+    for alpha in np.linspace(0.1, 3.0, 12):
+        u = -math.cos(alpha) * e_rho + math.sin(alpha) * b    # toward the track (alpha from the inner side)
+        p = R * e_rho + r * u + x * t
+        tangent = np.cross(b, p)
+        in_plane = tangent - (tangent @ u) * u
+        heading = math.atan2(np.linalg.norm(np.cross(t, in_plane)), t @ in_plane)
+        assert abs(roller_heading(R, r, alpha, x)[0]) == pytest.approx(heading, rel=1e-9)
 
 
 @given(

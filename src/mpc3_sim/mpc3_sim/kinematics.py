@@ -40,6 +40,19 @@ def kim_track_speeds(
     return float(v) * track_path_radius(bend_radius, contact_radius, mu, plane) / bend_radius
 
 
+def roller_heading(bend_radius: float, contact_radius: float, mu: float, x: float, plane: float = 0.0
+                   ) -> np.ndarray:
+    """(3,) rad, the heading off its module's axis that a roller `x` m ahead of the module's middle (x < 0:
+    behind) needs to roll along its track's path in a bend: atan(x sin(mu_i - theta) / (R - r cos(mu_i - theta))).
+
+    The path (radius R - r cos) turns under the track about the wall normal by sin(mu_i - theta) / (R - r cos)
+    rad per metre (its geodesic curvature): zero on the inner and outer side, largest on the flanks. A rigid row of
+    rollers has to skid sideways by that angle; the casters of the model steer it (docs/sim_physics.md).
+    """
+    alpha = track_angles(mu) - plane
+    return np.arctan(float(x) * np.sin(alpha) / track_path_radius(bend_radius, contact_radius, mu, plane))
+
+
 def theoretical_track_speeds(network: PipeNetwork, s: float, mu: float, v: float) -> np.ndarray:
     """(3,) theoretical track speeds at arc length s: v for all three in a straight (and beyond either end),
     Kim's law with the bend's radius and plane in a bend. mu is measured from the local frame's n."""
