@@ -1,10 +1,14 @@
-"""The runner resumes the sim only once the differential will get the motor command (command_delivered)."""
+"""The runner resumes the sim only once the differential will get the motor command (command_delivered) and has
+reported the first one taken (command_taken): a constant-command run then repeats bit for bit."""
 
 from __future__ import annotations
 
 from types import SimpleNamespace
 
-from mpc3_monitor.scenario import COMMAND_TOPIC, command_delivered
+import pytest
+from mpc3_monitor.scenario import COMMAND_TOPIC, command_delivered, command_taken, run_scenario
+from mpc3_sim.config import config_dir
+from mpc3_sim.config.scenario import load_scenario
 
 
 class FakeGraph:
@@ -33,3 +37,34 @@ def test_waits_until_the_publisher_matched_every_subscriber_it_sees():
     graph = FakeGraph("mpc3_monitor", "mpc3_differential")
     assert not command_delivered(graph, FakePublisher(1))   # discovered, not yet matched: a command could be lost
     assert command_delivered(graph, FakePublisher(2))
+
+
+def test_the_first_command_counts_once_the_differential_reports_it():
+    assert not command_taken({})                                   # no diagnostics from the differential yet
+    assert not command_taken({"command (rad/s)": "0", "command age (s)": "never"})
+    assert command_taken({"command (rad/s)": "12.5664", "command age (s)": "0.002"})
+
+
+def joint_states(bag, until: float) -> list[bytes]:
+    """The raw CDR of every /joint_states message stamped up to `until` s of sim time."""
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as reader:
+        conns = [c for c in reader.connections if c.topic == "/joint_states"]
+        return [bytes(raw) for _, t, raw in reader.messages(connections=conns) if t <= until * 1e9]
+
+
+@pytest.mark.ros
+def test_a_constant_command_run_repeats_bit_for_bit(tmp_path, node_env):
+    paper = load_scenario(config_dir() / "scenarios" / "paper_mu0.yaml")
+    until = 1.5
+    short = paper.model_copy(update={"stop": paper.stop.model_copy(update={"max_sim_time": until})})
+    runs = []
+    for k in range(2):
+        result = run_scenario(short, tmp_path / f"run{k}", tmp_path / f"logs{k}", env=node_env, progress=False)
+        assert result.sim_time >= until
+        runs.append(joint_states(result.bag, until))
+    # both bags hold the run from its first step; where the runner stopped each one differs by a message or two
+    common = min(len(runs[0]), len(runs[1]))
+    assert common >= 40                  # 30 Hz over 1.5 s of sim time
+    assert runs[0][:common] == runs[1][:common]

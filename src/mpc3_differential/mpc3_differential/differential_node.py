@@ -200,8 +200,14 @@ class DifferentialNode(Node):
             self.get_logger().warning(f"motor command {value:g} rad/s beyond max_speed {limit:g}: clamped",
                                       throttle_duration_sec=WARN_PERIOD)
             value = math.copysign(limit, value)
+        now = time.monotonic()
+        # the first command (or the first after a stale spell) is reported at once, not at the next 1 Hz
+        # update: whoever started the motor can see it was taken before it lets the sim run
+        news = self._command_time is None or (self._timeout > 0.0 and now - self._command_time > self._timeout)
         self._command = value
-        self._command_time = time.monotonic()
+        self._command_time = now
+        if news:
+            self._publish_diagnostics()
 
     def _on_progress(self, msg: Float64MultiArray) -> None:
         if len(msg.data) < 1 or not math.isfinite(msg.data[0]):

@@ -91,6 +91,7 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
 
 # Topics the recorder must have subscribed before the sim takes its first step.
 COMMAND_TOPIC = "/mpc3/motor/command"
+DIFFERENTIAL_NODE = "mpc3_differential"   # node name, and the hardware_id of its diagnostics
 RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
                   "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
 
@@ -100,6 +101,7 @@ class _Watcher:
 
     def __init__(self, context):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from mpc3_sim.executors import make_executor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         from rosgraph_msgs.msg import Clock
@@ -123,6 +125,14 @@ class _Watcher:
         self.node.create_subscription(Clock, "/clock", self._on_clock, latest)
         self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, latest)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
+        self.differential_status: dict[str, str] = {}   # key -> value of the differential's latest diagnostics
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, reliable)
+
+    def _on_diagnostics(self, msg) -> None:
+        self.callbacks += 1
+        for status in msg.status:
+            if status.hardware_id == DIFFERENTIAL_NODE:
+                self.differential_status = {kv.key: kv.value for kv in status.values}
 
     def _on_clock(self, msg) -> None:
         self.callbacks += 1
@@ -188,18 +198,27 @@ def resume_sim(node, spin, timeout: float) -> None:
         node.destroy_client(client)
 
 
+def command_taken(status: dict[str, str]) -> bool:
+    """True once the differential's diagnostics (`status`: key -> value) show that a motor command arrived."""
+    return status.get("command age (s)", "never") != "never"
+
+
 def command_delivered(node, command_pub) -> bool:
     """True once the differential subscribes to the motor command and this publisher has matched every
     subscriber the graph shows (discovery can take seconds on a loaded machine: a command sent before the match
     never reaches the differential, which then holds the motor at zero and the robot "stalls")."""
     subs = node.get_subscriptions_info_by_topic(COMMAND_TOPIC)
-    return (any(info.node_name == "mpc3_differential" for info in subs)
+    return (any(info.node_name == DIFFERENTIAL_NODE for info in subs)
             and command_pub.get_subscription_count() >= len(subs))
 
 
-def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float, command_pub=None) -> None:
-    """Hold the sim (started paused) until the recorder subscribes to its topics (and, given `command_pub`, the
-    differential gets the motor command), then resume it: the bag then starts at the first step. Raises
+def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float, command_pub=None,
+                        first_command=None, status=None) -> None:
+    """Hold the sim (started paused) until the recorder subscribes to its topics, then resume it: the bag then
+    starts at the first step. Given `command_pub`, also wait until the differential subscribes to the motor
+    command; given `first_command` (callable, publishes the command for t = 0) and `status` (callable, the
+    differential's latest diagnostics), publish it and wait until the differential reports it taken. The first
+    step then runs with the command in place, and a constant-command run repeats bit for bit. Raises
     ScenarioFailedError if a node dies or it takes longer than `timeout` s."""
     deadline = time.monotonic() + timeout
     while not recorder_ready(node):
@@ -212,6 +231,13 @@ def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout:
         if time.monotonic() > deadline:
             raise ScenarioFailedError(f"the differential did not subscribe to {COMMAND_TOPIC} in {timeout} s")
         spin(0.05)
+    if first_command is not None and status is not None:
+        first_command()
+        while not command_taken(status()):
+            _check_alive(procs, logs)
+            if time.monotonic() > deadline:
+                raise ScenarioFailedError(f"the differential did not report the first {COMMAND_TOPIC} in {timeout} s")
+            spin(0.05)
     resume_sim(node, spin, timeout=30.0)
 
 
@@ -257,7 +283,9 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         for name in ("monitor", "differential", "sim"):
             procs[name] = start(commands[name], env, logs[name])
         wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, scenario.stop.max_wall_time,
-                            watcher.command_pub)
+                            watcher.command_pub,
+                            first_command=lambda: watcher.publish_command(profile_speed(scenario.motor, 0.0)),
+                            status=lambda: watcher.differential_status)
         last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
         next_refresh = 0.0
