@@ -229,7 +229,7 @@ def test_parameters_are_validated_at_run_time(node_env, tmp_path, harness):
     with start(node_env, tmp_path) as proc:
         harness.wait_connected()
         result = harness.set_parameter("drivetrain", "rigid")
-        assert not result.successful and "read-only" in result.reason
+        assert not result.successful and "cannot change while the node runs" in result.reason
         result = harness.set_parameter("motor_torque_limit", 1000.0)
         assert not result.successful and "motor_torque_limit" in result.reason
         result = harness.set_parameter("servo_kp", 0.01)
@@ -256,19 +256,20 @@ def test_diagnostics_name_the_drivetrain(node_env, tmp_path, harness):
         assert proc.stop(signal.SIGTERM) == 0
 
 
-@pytest.mark.parametrize(("parameters", "needle"), [
-    ({"k": -1.0}, "parameter 'k'"),
-    ({"drivetrain": "tank"}, "parameter 'drivetrain'"),
-    ({"max_acceleration": 0.0}, "parameter 'max_acceleration'"),
-    ({"drivetrain": "predefined", "network_config": "networks/missing.yaml"}, "parameter 'network_config'"),
+@pytest.mark.parametrize(("parameters", "needle", "allowed"), [
+    ({"k": -1.0}, "parameter 'k'", "[1, 1000]"),
+    ({"drivetrain": "tank"}, "parameter 'drivetrain'", "one of ood3, rigid, mrinspect, predefined"),
+    ({"max_acceleration": 0.0}, "parameter 'max_acceleration'", "[0.01, 1e+06] rad/s^2"),
+    ({"drivetrain": "predefined", "network_config": "networks/missing.yaml"}, "parameter 'network_config'",
+     "file not found"),
 ])
-def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp_path, parameters, needle):
+def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp_path, parameters, needle,
+                                                                   allowed):
     proc = NodeProcess("mpc3_differential", "differential_node", node_env, tmp_path, params_files=[PARAMS],
                        parameters=parameters)
     with proc:
         assert proc.proc.wait(30) == 2
         log = proc.log()
         errors = [line for line in log.splitlines() if "ERROR" in line]
-        assert len(errors) == 1 and needle in errors[0]
-        assert "allowed" in errors[0] or "file not found" in errors[0]
+        assert len(errors) == 1 and needle in errors[0] and allowed in errors[0]
         assert "Traceback" not in log

@@ -69,13 +69,13 @@ def assert_refused_at_start(proc: NodeProcess, name: str, allowed: str, node: st
 
 START_CASES = [
     # node, how, parameter, value, text that must appear as the allowed values
-    ("differential", "-p", "k", "abc", "float in [1, 1000]"),
-    ("differential", "-p", "state_publish_divider", 0, "int in [1, 100000]"),
-    ("differential", "-p", "max_speed", ".nan", "float in [0.01, 1000]"),
+    ("differential", "-p", "k", "abc", "[1, 1000]"),
+    ("differential", "-p", "state_publish_divider", 0, "[1, 100000]"),
+    ("differential", "-p", "max_speed", ".nan", "[0.01, 1000] rad/s"),
     ("differential", "-p", "drivetrain", "tank", "one of ood3, rigid, mrinspect, predefined"),
     ("differential", "file", "drivetrain", "tank", "one of ood3, rigid, mrinspect, predefined"),
-    ("differential", "file", "motor_torque_limit", -0.5, "float in [0.0001, 100]"),
-    ("differential", "file", "servo_kp", "high", "float in [0, 10]"),
+    ("differential", "file", "motor_torque_limit", -0.5, "[0.0001, 100] N m"),
+    ("differential", "file", "servo_kp", "high", "[0, 10] N m s/rad"),
     ("sim", "-p", "physics_rate_hz", "abc", "[10, 10000] Hz"),
     ("sim", "-p", "orientation_deg", 360.0, "[0, 360) deg"),
     ("sim", "-p", "mode", "fast", "one of lockstep, realtime"),
@@ -154,8 +154,8 @@ RUNTIME_CASES = {
     # node: [(parameter, bad value, words one of which the reason must contain)], then (parameter, good value)
     "differential": ([("max_speed", "fast", ("type",)), ("max_speed", 0.0, ("range",)),
                       ("max_speed", math.nan, ("range", "finite")), ("servo_ki", 1e9, ("range",)),
-                      ("state_publish_divider", 0, ("range",)), ("drivetrain", "rigid", ("read-only",)),
-                      ("k", 40.0, ("read-only",))],
+                      ("state_publish_divider", 0, ("range",)), ("drivetrain", "rigid", ("cannot change",)),
+                      ("k", 40.0, ("cannot change",))],
                      ("max_speed", 15.0)),
     "sim": ([("torque_timeout", "soon", ("type",)), ("torque_timeout", 0.0, ("range", "not in")),
              ("real_time_factor", math.inf, ("range", "finite")), ("max_track_torque", -1.0, ("range", "not in")),

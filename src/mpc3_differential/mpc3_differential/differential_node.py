@@ -16,7 +16,8 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from mpc3_sim.executors import make_executor
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from mpc3_sim.param_table import refuse_change
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
@@ -27,7 +28,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray
 
 from .drivetrains import TRACKS, Drivetrain, PredefinedDrivetrain, kim_schedule, make_drivetrain
-from .params import SPEC, SPECS, ParamSpec, check, drivetrain_params
+from .params import SPEC, SPECS, check, drivetrain_params
 
 WARN_PERIOD = 5.0  # s between repeats of one kind of warning
 RELIABLE_10 = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
@@ -39,27 +40,13 @@ class StartupError(Exception):
     """A parameter or config that makes the node unusable: one line, exit code 2."""
 
 
-def _descriptor(spec: ParamSpec) -> ParameterDescriptor:
-    text = f"{spec.description}; allowed: {spec.allowed()}"
-    if not spec.runtime:
-        text += "; read-only at run time"
-    d = ParameterDescriptor(description=text, read_only=not spec.runtime)
-    if spec.kind is float:
-        d.floating_point_range = [FloatingPointRange(from_value=float(spec.low), to_value=float(spec.high))]
-    elif spec.kind is int:
-        d.integer_range = [IntegerRange(from_value=int(spec.low), to_value=int(spec.high), step=1)]
-    if spec.choices:
-        d.additional_constraints = "one of: " + ", ".join(spec.choices)
-    return d
-
-
 class DifferentialNode(Node):
     def __init__(self, **kwargs):
         super().__init__("mpc3_differential", **kwargs)
         self.values: dict[str, object] = {}
         for spec in SPECS:
             try:
-                value = self.declare_parameter(spec.name, spec.default, _descriptor(spec)).value
+                value = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
             except ParameterException as exc:
                 reason = str(exc).removesuffix(f": {spec.name}")
                 raise StartupError(f"parameter '{spec.name}': {reason}; allowed: {spec.allowed()}") from None
@@ -220,15 +207,11 @@ class DifferentialNode(Node):
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         new = dict(self.values)
         for p in parameters:
-            spec = SPEC.get(p.name)
-            if spec is None:
+            if p.name not in SPEC:
                 continue
-            if not spec.runtime:
-                return SetParametersResult(successful=False,
-                                           reason=f"{p.name} cannot change while running: restart the node")
-            reason = check(p.name, p.value)
+            reason = refuse_change(SPEC, p.name, p.value, self.values[p.name])
             if reason:
-                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
             new[p.name] = p.value
         self.values = new
         self._divider = int(new["state_publish_divider"])

@@ -102,6 +102,19 @@ def check_named(specs: Mapping[str, ParamSpec], name: str, value: object) -> str
     return None if spec is None else spec.check(value)
 
 
+def refuse_change(specs: Mapping[str, ParamSpec], name: str, value: object, current: object) -> str | None:
+    """Why a run-time change of parameter `name` to `value` (from `current`) is refused, or None: a parameter that
+    may not change while running keeps its value (setting the same value again is fine), a dynamic one must pass
+    its check. Parameters not in the table are not ours to refuse (None)."""
+    spec = specs.get(name)
+    if spec is None:
+        return None
+    if not spec.dynamic:
+        return None if value == current else f"{name} cannot change while the node runs (restart it)"
+    reason = spec.check(value)
+    return None if reason is None else f"{name}: {reason}"
+
+
 def first_line(exc: BaseException) -> str:
     """The first line of an exception's message (rclpy's are long), or its type name."""
     text = str(exc).strip() or type(exc).__name__

@@ -43,8 +43,8 @@ from .lockstep import (
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
-from .param_table import declare_validated
-from .sim_params import SPECS, SimParams, check_value, validate, world_settings_values
+from .param_table import declare_validated, refuse_change
+from .sim_params import SPEC_BY_NAME, SPECS, SimParams, validate, world_settings_values
 
 # Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
 # resent (reliable) instead of finding it overwritten; 1000 steps is 8 s of sim at 120 Hz.
@@ -244,17 +244,9 @@ class SimNode(Node):
                     return SetParametersResult(successful=False,
                                                reason="use_sim_time: the sim is the clock source, it stays false")
                 continue
-            spec = next((s for s in SPECS if s.name == p.name), None)
-            if spec is None:
-                continue
-            if not spec.dynamic:
-                if p.value != getattr(self.params, p.name):
-                    return SetParametersResult(successful=False,
-                                               reason=f"{p.name} cannot change while the node runs (restart it)")
-                continue
-            reason = check_value(p.name, p.value)
+            reason = refuse_change(SPEC_BY_NAME, p.name, p.value, getattr(self.params, p.name, None))
             if reason is not None:
-                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+                return SetParametersResult(successful=False, reason=reason)
         self._apply(parameters)
         return SetParametersResult(successful=True)
 
