@@ -83,7 +83,7 @@ def paper_network(name: str = "paper") -> PipeNetwork:
 class PaperRunResult:
     mu_deg: float
     sim_time: float          # s of simulated time
-    wall_time: float         # s of wall-clock time for the stepping loop
+    wall_time: float         # s of wall-clock time for the stepping loop (not counting the `each` callback)
     physics_steps: int
     control_steps: int
     rows: np.ndarray         # (control steps, 8): t, s, offset, section, track speeds A/B/C (m/s), mu (rad)
@@ -106,7 +106,8 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
               each: Callable[[SimWorld, np.ndarray], None] | None = None) -> PaperRunResult:
     """Run the robot at orientation `mu_deg` through `network` until it leaves it, passes `stop_s` (m of arc
     length) or `max_time` (s of sim time). `control_rate_hz` (default: the physics rate) must divide the physics
-    rate. `each(world, torques)` is called after every control step (diagnostics)."""
+    rate. `each(world, torques)` is called after every control step (diagnostics); its time is left out of
+    `wall_time`."""
     robot = paper_robot() if robot is None else robot
     network = paper_network() if network is None else network
     settings = WorldSettings() if settings is None else settings
@@ -120,6 +121,7 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
     last_stamp: float | None = None
     with SimWorld(robot, network, mu_deg, settings) as world:
         wall0 = time.perf_counter()
+        probe_time = 0.0                  # spent in `each`: diagnostics, not counted as stepping time
         while world.time < max_time:
             stamp = world.time
             w = world.joint_state().velocity[:3]
@@ -130,14 +132,16 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
             v = world.track_speeds()
             rows.append((world.time, pr.s, pr.offset, float(pr.section_index), v[0], v[1], v[2], pr.mu))
             if each is not None:
+                probe0 = time.perf_counter()
                 each(world, torques)
+                probe_time += time.perf_counter() - probe0
             if pr.finished:
                 finished = True
                 break
             if stop_s is not None and pr.s > stop_s:
                 stopped = True
                 break
-        wall = time.perf_counter() - wall0
+        wall = time.perf_counter() - wall0 - probe_time
         return PaperRunResult(mu_deg, world.time, wall, world.step_count, len(rows), np.array(rows),
                               finished, stopped)
 
