@@ -124,8 +124,9 @@ def _header(ts: Any, t: float, frame: str) -> Any:
     return ts.types["std_msgs/msg/Header"](stamp=_stamp(ts, t), frame_id=frame)
 
 
-def _messages(ts: Any, run: SyntheticRun, k: int) -> dict[str, Any]:
-    """The messages the sim publishes for sample k, by topic."""
+def _messages(ts: Any, run: SyntheticRun, k: int, progress_stamp: bool = True) -> dict[str, Any]:
+    """The messages the sim publishes for sample k, by topic (`progress_stamp`: /mpc3/progress carries the sim
+    time as its fifth element, as the sim publishes it; False: the four elements of older bags)."""
     T = ts.types  # noqa: N806 - the type namespace, read like a module
     t = float(run.t[k])
     vec = T["geometry_msgs/msg/Vector3"]
@@ -140,8 +141,10 @@ def _messages(ts: Any, run: SyntheticRun, k: int) -> dict[str, Any]:
         "/mpc3/progress": T["std_msgs/msg/Float64MultiArray"](
             layout=T["std_msgs/msg/MultiArrayLayout"](dim=[
                 T["std_msgs/msg/MultiArrayDimension"](label=label, size=1, stride=1)
-                for label in ("s", "section", "mu", "centre_distance")], data_offset=0),
-            data=np.array([run.s[k], run.section[k], run.mu[k], run.centre_distance[k]])),
+                for label in ("s", "section", "mu", "centre_distance", "stamp")[:5 if progress_stamp else 4]],
+                data_offset=0),
+            data=np.array([run.s[k], run.section[k], run.mu[k], run.centre_distance[k], t][:5 if progress_stamp
+                                                                                          else 4])),
     }
     for i, x in enumerate(TRACKS):
         f = run.force[k, i]
@@ -172,8 +175,10 @@ def _messages(ts: Any, run: SyntheticRun, k: int) -> dict[str, Any]:
 
 
 def write_bag(path: str | Path, run: SyntheticRun, custom_data: Mapping[str, str] | None = None,
-              storage: str = "mcap", omit_topics: Iterable[str] = (), log_time_offset: float = 0.0) -> Path:
-    """Write `run` as a rosbag2 bag at `path` (a new directory). Log times = stamps + `log_time_offset` s."""
+              storage: str = "mcap", omit_topics: Iterable[str] = (), log_time_offset: float = 0.0,
+              progress_stamp: bool = True, progress_log_delay: float = 0.0) -> Path:
+    """Write `run` as a rosbag2 bag at `path` (a new directory). Log times = stamps + `log_time_offset` s, and
+    `progress_log_delay` s more for /mpc3/progress (a recorder that received it late)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
     path = Path(path)
     omit = set(omit_topics)
@@ -184,12 +189,13 @@ def write_bag(path: str | Path, run: SyntheticRun, custom_data: Mapping[str, str
         conns: dict[str, Any] = {}
         for k in range(len(run)):
             log_ns = round((float(run.t[k]) + log_time_offset) * 1e9)
-            for topic, msg in _messages(ts, run, k).items():
+            for topic, msg in _messages(ts, run, k, progress_stamp).items():
                 if topic in omit:
                     continue
                 if topic not in conns:
                     conns[topic] = writer.add_connection(topic, TOPIC_TYPES[topic], typestore=ts)
-                writer.write(conns[topic], log_ns, ts.serialize_cdr(msg, TOPIC_TYPES[topic]))
+                delay = round(progress_log_delay * 1e9) if topic == "/mpc3/progress" else 0
+                writer.write(conns[topic], log_ns + delay, ts.serialize_cdr(msg, TOPIC_TYPES[topic]))
     return path
 
 

@@ -40,9 +40,11 @@ def _bag(tmp_path: Path, network, network_path, mu_deg: float, name: str = "bag"
     custom = kwargs.pop("custom", None)
     omit = kwargs.pop("omit_topics", ())
     offset = kwargs.pop("log_time_offset", 0.0)
+    stamp = kwargs.pop("progress_stamp", True)
     run = bf.constant_speed_run(network, math.radians(mu_deg), V, rate_hz=RATE, **kwargs)
     data = custom if custom is not None else bf.run_custom_data(network_path, mu_deg)
-    return bf.write_bag(tmp_path / name, run, data, storage=storage, omit_topics=omit, log_time_offset=offset)
+    return bf.write_bag(tmp_path / name, run, data, storage=storage, omit_topics=omit, log_time_offset=offset,
+                        progress_stamp=stamp)
 
 
 def _rows(path: Path) -> list[dict[str, str]]:
@@ -132,7 +134,8 @@ def test_sliding_after_the_body_left_the_far_end_is_not_counted(tmp_path, paper,
 
 def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
     # log times far from sim time (a recorder stamping wall time): /mpc3/progress is mapped through the stamps
-    bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013)
+    bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013,
+               progress_stamp=False)
     data = read_bag(bag)
     run = bf.constant_speed_run(paper, math.radians(30), V, rate_hz=RATE)
     np.testing.assert_allclose(data.t, run.t, atol=1e-9)
@@ -141,6 +144,16 @@ def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
     result = analyze_bag(bag)
     bends = next(st for st in result.stats if st.label == "bends")
     np.testing.assert_allclose(bends.steady.mean * 1000, KIM[30], atol=0.02)
+
+
+def test_progress_is_aligned_by_its_own_stamp_not_by_when_it_was_recorded(tmp_path, paper, network_path):
+    run = bf.constant_speed_run(paper, math.radians(30), V, rate_hz=RATE)
+    late = 1.5 / RATE                                         # received a step and a half after it was sent
+    stamped = read_bag(bf.write_bag(tmp_path / "stamped", run, progress_log_delay=late))
+    np.testing.assert_allclose(stamped.s, run.s, atol=1e-12)
+    # a bag from before the stamp element: the log times put every progress sample a step late or more
+    old = read_bag(bf.write_bag(tmp_path / "old", run, progress_stamp=False, progress_log_delay=late))
+    assert np.max(np.abs(old.s - run.s)) > 0.5 * V / RATE
 
 
 def test_standing_start_is_left_out(tmp_path, paper, network_path):

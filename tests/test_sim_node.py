@@ -148,7 +148,11 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
             assert count("/mpc3/track_b/contact_velocity") == pytest.approx(60, abs=1)
             assert count("/mpc3/robot_markers", key=lambda m: m.markers[0].header.stamp) == pytest.approx(10, abs=1)
             assert count("/clock", key=lambda m: m.clock) == pytest.approx(240, abs=1)
-            assert len(r.topics["/mpc3/progress"]) >= 60 and len(r.topics["/mpc3/progress"][-1].data) == 4
+            assert len(r.topics["/mpc3/progress"]) >= 60 and len(r.topics["/mpc3/progress"][-1].data) == 5
+            # its last element is the step's sim time: the progress of the step /odom was published for
+            odom_stamps = {stamp_ns(m.header.stamp) for m in r.topics["/odom"]}
+            progress_stamps = [round(m.data[4] * 1e9) for m in r.topics["/mpc3/progress"]]
+            assert sum(ns in odom_stamps for ns in progress_stamps) >= len(progress_stamps) - 2
             assert r.topics["/odom"][-1].header.frame_id == "world"
             assert r.topics["/mpc3/track_a/contact"][-1].header.frame_id == "track_a_contact"
             assert r.topics["/mpc3/track_a/contact"][-1].wrench.force.z > 1.0     # pressed against the wall

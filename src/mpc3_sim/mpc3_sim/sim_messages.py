@@ -19,7 +19,7 @@ from .lockstep import TRACK_NAMES, SimClock
 
 WORLD_FRAME = "world"
 BODY_FRAME = "base_link"
-PROGRESS_LABELS = ("s", "section_index", "mu", "offset")
+PROGRESS_LABELS = ("s", "section_index", "mu", "offset", "stamp")
 CONTACT_FRAMES = tuple(f"{n}_contact" for n in TRACK_NAMES)
 
 
@@ -118,7 +118,10 @@ class OdometryBuilder:
 
 
 class ProgressBuilder:
-    """/mpc3/progress: data = [s, section_index, mu, offset]; one layout dim, size 4, labelled with the names."""
+    """/mpc3/progress: data = [s, section_index, mu, offset, stamp]; one layout dim, size 5, labelled with the names.
+
+    Float64MultiArray has no header, so the step's sim time (s) travels as the last element: a bag's analysis
+    aligns progress with the stamped topics by it, not by the recorder's receive time."""
 
     def __init__(self) -> None:
         self.msg = Float64MultiArray()
@@ -126,9 +129,9 @@ class ProgressBuilder:
                                                    stride=len(PROGRESS_LABELS))]
         self.msg.layout.data_offset = 0
 
-    def build(self, progress) -> Float64MultiArray:
+    def build(self, progress, stamp_ns: int) -> Float64MultiArray:
         self.msg.data = array.array("d", (float(progress.s), float(progress.section_index), float(progress.mu),
-                                          float(progress.offset)))
+                                          float(progress.offset), stamp_ns * 1e-9))
         return self.msg
 
 

@@ -312,7 +312,7 @@ class SimNode(Node):
                     pw.publish(wrench)
                     pt.publish(twist)
                 progress = self.world.progress()
-                self.pub_progress.publish(self.msg_progress.build(progress))
+                self.pub_progress.publish(self.msg_progress.build(progress, stamp))
                 if progress.finished and not self.finished:
                     self._on_finished(progress)
             if marker_due:

@@ -2,7 +2,8 @@
 
 No ROS graph: rosbags deserialises the CDR itself (typestore ROS 2 Jazzy). Every series is resampled onto the
 stamps of /joint_states (the sim's control steps). Stamped topics use header.stamp; /mpc3/progress has no
-header, so its bag log times are mapped to sim time through the (log time, stamp) pairs of /joint_states.
+header and carries the sim time as its fifth element (data[4], "stamp"). Bags from before that element map the
+progress messages' log times to sim time through the (log time, stamp) pairs of /joint_states.
 """
 
 from __future__ import annotations
@@ -178,7 +179,7 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
                                  + _joint_row(msg, MODULE_SLIDE_JOINTS, "position"))
 
     def progress_msg(msg: Any, log: float) -> None:
-        data = [float(x) for x in msg.data[:4]] + [float("nan")] * max(0, 4 - len(msg.data))
+        data = [float(x) for x in msg.data[:5]] + [float("nan")] * max(0, 5 - len(msg.data))
         progress_log.append(log)
         series[PROGRESS].add(log, data)
 
@@ -237,9 +238,12 @@ def _assemble(path: Path, custom: dict[str, str], series: dict[str, _Series], js
     js_log_u = js_log[first]
     n = t.shape[0]
 
-    # /mpc3/progress: log time -> sim time through the /joint_states (log, stamp) pairs.
-    prog_log, prog = series[PROGRESS].arrays(4)
-    if n >= 2 and np.ptp(js_log_u) > 0.0:
+    # /mpc3/progress: its own stamp (data[4]); older bags: log time -> sim time through the /joint_states
+    # (log, stamp) pairs, which can be off by a step where the recorder received it late.
+    prog_log, prog = series[PROGRESS].arrays(5)
+    if prog.shape[0] and np.all(np.isfinite(prog[:, 4])):
+        prog_t = prog[:, 4].copy()
+    elif n >= 2 and np.ptp(js_log_u) > 0.0:
         order = np.argsort(js_log_u, kind="stable")
         log_sorted = np.maximum.accumulate(js_log_u[order])
         prog_t = np.interp(prog_log, log_sorted, t[order])
