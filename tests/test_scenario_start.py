@@ -3,6 +3,7 @@ reported the first one taken (command_taken): a constant-command run then repeat
 
 from __future__ import annotations
 
+import re
 from types import SimpleNamespace
 
 import pytest
@@ -68,3 +69,18 @@ def test_a_constant_command_run_repeats_bit_for_bit(tmp_path, node_env):
     common = min(len(runs[0]), len(runs[1]))
     assert common >= 40                  # 30 Hz over 1.5 s of sim time
     assert runs[0][:common] == runs[1][:common]
+
+
+@pytest.mark.ros
+def test_a_stall_is_told_from_the_progress_samples_themselves(tmp_path, node_env):
+    # ood3 on the low-friction strip: the free track spins at the elbow entry and the robot stops there
+    from mpc3_monitor.scenario import ScenarioFailedError
+
+    scenario = load_scenario(config_dir() / "scenarios" / "low_friction_mu0.yaml")
+    scenario = scenario.model_copy(update={"drivetrain": "ood3"})
+    with pytest.raises(ScenarioFailedError, match=r"robot stalled: s = 0\.55\d m \(section 1\)") as failed:
+        run_scenario(scenario, tmp_path / "bag", tmp_path / "logs", env=node_env, progress=False)
+    # the verdict and its t come from the sim's own progress samples (stall_time, 5 s, after the last 5 mm of
+    # progress), not from the runner's own timing
+    t = float(re.search(r"\(t = ([0-9.]+) s\)", str(failed.value)).group(1))
+    assert 13.5 < t < 15.0, failed.value

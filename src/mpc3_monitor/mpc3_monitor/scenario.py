@@ -14,12 +14,14 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mpc3_sim.config import ConfigError, config_dir, resolve_config_path
 from mpc3_sim.config.scenario import ScenarioConfig, load_scenario, profile_speed
 
+from .health import StallWatch
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
@@ -99,7 +101,8 @@ RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc
 class _Watcher:
     """The runner's own ROS node: motor command publisher and progress subscriptions."""
 
-    def __init__(self, context):
+    def __init__(self, context, stall: StallWatch | None = None,
+                 commanded: Callable[[float], bool] = lambda t: True):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from mpc3_sim.executors import make_executor
@@ -123,7 +126,12 @@ class _Watcher:
         self.callbacks = 0          # callbacks served so far: spin_once stops once a pass serves none
         self._float64 = Float64
         self.node.create_subscription(Clock, "/clock", self._on_clock, latest)
-        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, latest)
+        # every progress sample, in order: the stall check runs on each one at its own stamp, so its verdict does not
+        # depend on how often this process gets the CPU
+        every = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        self.stall = stall
+        self._commanded = commanded
+        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, every)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
         self.differential_status: dict[str, str] = {}   # key -> value of the differential's latest diagnostics
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, reliable)
@@ -141,6 +149,10 @@ class _Watcher:
     def _on_progress(self, msg) -> None:
         self.callbacks += 1
         self.progress = list(msg.data)
+        if self.stall is not None and len(msg.data) >= 1:
+            # data[4]: the step's sim time (older sims: the last /clock seen)
+            t = float(msg.data[4]) if len(msg.data) >= 5 else self.sim_time
+            self.stall.update(t, float(msg.data[0]), self._commanded(t))
 
     def _on_finished(self, msg) -> None:
         self.callbacks += 1
@@ -271,7 +283,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     context = rclpy.Context()
     domain = int(env.get("ROS_DOMAIN_ID", "0"))
     rclpy.init(context=context, domain_id=domain, args=[])
-    watcher = _Watcher(context)
+    watcher = _Watcher(context, StallWatch(scenario.stop.stall_distance, scenario.stop.stall_time),
+                       commanded=lambda t: profile_speed(scenario.motor, t) != 0.0)
     procs: dict[str, object] = {}
     logs = {name: log_dir / f"{name}.log" for name in commands}
     wall_start = time.monotonic()
@@ -286,7 +299,6 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                             watcher.command_pub,
                             first_command=lambda: watcher.publish_command(profile_speed(scenario.motor, 0.0)),
                             status=lambda: watcher.differential_status)
-        last_progress_s, last_progress_t = 0.0, 0.0
         next_command = 0.0
         next_refresh = 0.0
         while True:
@@ -309,12 +321,12 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             if t >= scenario.stop.max_sim_time:
                 stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"
                 break
-            if abs(s - last_progress_s) >= scenario.stop.stall_distance:
-                last_progress_s, last_progress_t = s, t
-            elif t - last_progress_t > scenario.stop.stall_time and profile_speed(scenario.motor, t) != 0.0:
+            if watcher.stall is not None and watcher.stall.stalled and watcher.stall.last is not None:
+                stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest /clock
                 raise ScenarioFailedError(
-                    f"robot stalled: s = {s:.3f} m (section {section}) did not advance "
-                    f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time (t = {t:.2f} s)")
+                    f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
+                    f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
+                    f"(t = {stall_t:.2f} s)")
             if now - wall_start > scenario.stop.max_wall_time:
                 raise ScenarioFailedError(f"wall-time limit {scenario.stop.max_wall_time} s reached at t = {t:.2f} s")
         wall = time.monotonic() - wall_start
