@@ -262,7 +262,9 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
         nominal = params.speed
     else:
         speed_ref = mean_speed
-        positive = mean_speed[mean_speed > 1e-4]
+        # while the body centre is in the pipe: the steps recorded after the run's end (the sim runs on until it
+        # is stopped) would otherwise move the median with where the recording stopped
+        positive = mean_speed[(mean_speed > 1e-4) & (s <= network.length)]
         nominal = float(np.median(positive)) if positive.size else 0.0
     running = mean_speed >= options.running_fraction * nominal if nominal > 0.0 else np.zeros(t.shape, bool)
     if not np.any(running):
