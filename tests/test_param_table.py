@@ -26,6 +26,7 @@ def test_a_static_parameter_keeps_its_value_a_dynamic_one_is_checked():
     assert refuse_change(TABLE, "rate", 0.0, 30.0) == "rate: 0.0 is not in [0.1, 1000] Hz"
     assert refuse_change(TABLE, "rate", math.nan, 30.0) == "rate: nan is not finite"
     assert refuse_change(TABLE, "divider", True, 1) == "divider: True is not a number"
+    assert refuse_change(TABLE, "divider", 2.5, 1) == "divider: 2.5 is not an integer in [1, 100]"
     assert refuse_change(TABLE, "use_sim_time", True, False) is None          # not in the table: not ours
 
 

@@ -60,6 +60,8 @@ class ParamSpec:
             return None if isinstance(value, bool) else f"{value!r} is not {self.allowed()}"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             return f"{value!r} is not a number"
+        if self.type == ParameterType.PARAMETER_INTEGER and not isinstance(value, int):
+            return f"{value!r} is not an integer in {self.allowed()}"
         v = float(value)
         if not math.isfinite(v):
             return f"{value!r} is not finite"
