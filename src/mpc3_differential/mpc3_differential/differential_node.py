@@ -151,10 +151,12 @@ class DifferentialNode(Node):
         if self._steps % self._divider == 0:
             self._publish_state(stamp)
 
+    def _command_stale(self, now: float) -> bool:
+        """No command for longer than command_timeout (wall clock), or none yet; never with a timeout of 0."""
+        return self._timeout > 0.0 and (self._command_time is None or now - self._command_time > self._timeout)
+
     def _current_command(self) -> float:
-        if self._command_time is None:
-            return 0.0
-        if self._timeout > 0.0 and time.monotonic() - self._command_time > self._timeout:
+        if self._command_time is None or self._command_stale(time.monotonic()):
             return 0.0
         return self._command
 
@@ -190,7 +192,7 @@ class DifferentialNode(Node):
         now = time.monotonic()
         # the first command (or the first after a stale spell) is reported at once, not at the next 1 Hz
         # update: whoever started the motor can see it was taken before it lets the sim run
-        news = self._command_time is None or (self._timeout > 0.0 and now - self._command_time > self._timeout)
+        news = self._command_time is None or self._command_stale(now)
         self._command = value
         self._command_time = now
         if news:
@@ -222,8 +224,9 @@ class DifferentialNode(Node):
     def _publish_diagnostics(self) -> None:
         status = DiagnosticStatus(name="mpc3_differential: drivetrain", hardware_id="mpc3_differential")
         m = self.drivetrain.motor_state
-        age = math.inf if self._command_time is None else time.monotonic() - self._command_time
-        stale = self._timeout > 0.0 and age > self._timeout
+        now = time.monotonic()
+        age = math.inf if self._command_time is None else now - self._command_time
+        stale = self._command_stale(now)
         if self._steps == 0:
             status.level, status.message = DiagnosticStatus.WARN, "no /joint_states yet"
         elif stale:

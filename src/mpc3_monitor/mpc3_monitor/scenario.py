@@ -101,8 +101,7 @@ RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc
 class _Watcher:
     """The runner's own ROS node: motor command publisher and progress subscriptions."""
 
-    def __init__(self, context, stall: StallWatch | None = None,
-                 commanded: Callable[[float], bool] = lambda t: True):
+    def __init__(self, context, stall: StallWatch, commanded: Callable[[float], bool]):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from mpc3_sim.executors import make_executor
@@ -149,9 +148,8 @@ class _Watcher:
     def _on_progress(self, msg) -> None:
         self.callbacks += 1
         self.progress = list(msg.data)
-        if self.stall is not None and len(msg.data) >= 1:
-            # data[4]: the step's sim time (older sims: the last /clock seen)
-            t = float(msg.data[4]) if len(msg.data) >= 5 else self.sim_time
+        if len(msg.data) >= 5:
+            t = float(msg.data[4])        # the step's sim time
             self.stall.update(t, float(msg.data[0]), self._commanded(t))
 
     def _on_finished(self, msg) -> None:
@@ -233,23 +231,20 @@ def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout:
     step then runs with the command in place, and a constant-command run repeats bit for bit. Raises
     ScenarioFailedError if a node dies or it takes longer than `timeout` s."""
     deadline = time.monotonic() + timeout
-    while not recorder_ready(node):
-        _check_alive(procs, logs)
-        if time.monotonic() > deadline:
-            raise ScenarioFailedError(f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)} in {timeout} s")
-        spin(0.05)
-    while command_pub is not None and not command_delivered(node, command_pub):
-        _check_alive(procs, logs)
-        if time.monotonic() > deadline:
-            raise ScenarioFailedError(f"the differential did not subscribe to {COMMAND_TOPIC} in {timeout} s")
-        spin(0.05)
-    if first_command is not None and status is not None:
-        first_command()
-        while not command_taken(status()):
+
+    def wait(condition, failure: str) -> None:
+        while not condition():
             _check_alive(procs, logs)
             if time.monotonic() > deadline:
-                raise ScenarioFailedError(f"the differential did not report the first {COMMAND_TOPIC} in {timeout} s")
+                raise ScenarioFailedError(f"{failure} in {timeout} s")
             spin(0.05)
+
+    wait(lambda: recorder_ready(node), f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)}")
+    if command_pub is not None:
+        wait(lambda: command_delivered(node, command_pub), f"the differential did not subscribe to {COMMAND_TOPIC}")
+    if first_command is not None and status is not None:
+        first_command()
+        wait(lambda: command_taken(status()), f"the differential did not report the first {COMMAND_TOPIC}")
     resume_sim(node, spin, timeout=30.0)
 
 
@@ -321,7 +316,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             if t >= scenario.stop.max_sim_time:
                 stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"
                 break
-            if watcher.stall is not None and watcher.stall.stalled and watcher.stall.last is not None:
+            if watcher.stall.stalled:
                 stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest /clock
                 raise ScenarioFailedError(
                     f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
