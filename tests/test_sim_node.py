@@ -54,7 +54,7 @@ class Replier:
         self.joints: list = []
         self.replied = 0
         self.topics: dict[str, list] = {}
-        self.node.create_subscription(JointState, "/joint_states", self._on_joints, deep)
+        self.joint_sub = self.node.create_subscription(JointState, "/joint_states", self._on_joints, deep)
         for topic, kind, qos in (("/clock", Clock, deep), ("/odom", Odometry, deep),
                                  ("/mpc3/track_a/contact", WrenchStamped, deep),
                                  ("/mpc3/track_b/contact_velocity", TwistStamped, deep),
@@ -80,6 +80,12 @@ class Replier:
             return
         self.pub.publish(self.JointState(header=msg.header, name=list(TRACKS), effort=[float(t) for t in torques]))
         self.replied += 1
+
+    def matched(self) -> bool:
+        """This node's own side of the lockstep is connected: the sim's /joint_states reach it and its torque
+        publisher reaches the sim (the sim checks only its own side, so a reply could otherwise be lost)."""
+        return (self.pub is not None and self.pub.get_subscription_count() > 0
+                and self.joint_sub.get_publisher_count() > 0)
 
     def spin(self, timeout: float) -> None:
         self.executor.spin_once(timeout_sec=timeout)
@@ -163,9 +169,11 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
 
 
 def _run(node_env, tmp_path, rclpy_context, law, steps: int, **parameters):
-    with start_sim(node_env, tmp_path, **parameters) as sim:
+    with start_sim(node_env, tmp_path, start_paused=True, **parameters) as sim:
         r = Replier(rclpy_context, law=law)
         try:
+            r.wait(r.matched, what="the lockstep topics matched from this side")
+            assert r.call("resume").success
             r.wait(lambda: len(r.joints) >= steps, timeout=60.0, what=f"{steps} joint states")
         finally:
             r.close()
