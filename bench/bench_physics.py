@@ -8,7 +8,9 @@ its steady part (robot fully inside) against Kim et al. with the targets: straig
 1.5 %: first with the commanded mu and v = 50.27 mm/s (the target), then sample by sample with the measured mu
 (the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v). For each bend
 it also prints the body's heading off the centreline tangent (the lag behind the bend, docs/sim_physics.md) and
-each front caster's mean yaw against the yaw that rolls its track along its path at the measured mu.
+each front caster's mean yaw against the yaw that rolls its track along its path at the measured mu, and the
+speeds compared with rigid rows of the model's rollers (kinematics.rigid_row_track_speeds: where a straight row
+touches a bend's wall, the body centred and aligned), with how far those rows themselves are off Kim's law.
 
     python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 30 Hz
     python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
@@ -30,6 +32,7 @@ from paper_run import (
     paper_network,
     paper_robot,
     paper_run,
+    roller_offsets,
     section_mu,
     steady_section_speeds,
 )
@@ -78,7 +81,11 @@ def main(argv: list[str] | None = None) -> int:
         half = robot.body.length / 2
         windows = {idx: (lo, hi) for idx, _, _, lo, hi in steady_section_speeds(res, network, half)}
         fixed, measured = kim_errors(res, network, half), kim_errors(res, network, half, measured=True)
-        for (idx, kind, meas, theo, err), (_, _, _, _, err_m) in zip(fixed, measured, strict=True):
+        row = (roller_offsets(robot), robot.module.track.roller_radius)
+        rows_fixed = kim_errors(res, network, half, rigid_row=row)
+        rows_measured = kim_errors(res, network, half, measured=True, rigid_row=row)
+        for (idx, kind, meas, theo, err), (_, _, _, _, err_m), (_, _, _, theo_r, _), (_, _, _, _, err_r) in zip(
+                fixed, measured, rows_fixed, rows_measured, strict=True):
             ok = bool(abs(err).max() <= TOLERANCE[kind])
             all_ok &= ok
             print(f"  section {idx} {kind:8s} measured A/B/C {meas[0] * 1e3:6.2f} {meas[1] * 1e3:6.2f} "
@@ -89,6 +96,10 @@ def main(argv: list[str] | None = None) -> int:
                   f" (mean {meas.mean() * 1e3:5.2f} mm/s): error % {err_m[0]:+5.2f} {err_m[1]:+5.2f} "
                   f"{err_m[2]:+5.2f}  ({'ok' if abs(err_m).max() <= TOLERANCE[kind] else 'MISSED'})")
             if kind == "bend":
+                floor = 100.0 * (theo_r - theo) / theo
+                print(f"  {'':18s}vs rigid rows of rollers at the measured mu and v: error % {err_r[0]:+5.2f} "
+                      f"{err_r[1]:+5.2f} {err_r[2]:+5.2f}; at the commanded mu the rows themselves are "
+                      f"{floor[0]:+5.2f} {floor[1]:+5.2f} {floor[2]:+5.2f} % off Kim")
                 lo, hi = windows[idx]
                 sel = (res.rows[:, COL_S] > lo) & (res.rows[:, COL_S] < hi)
                 d = diag[sel].mean(axis=0)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -177,25 +177,30 @@ def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
 
 __all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings",
            "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
-           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "section_mu",
+           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "roller_offsets",
+           "section_mu",
            "steady_section_speeds", "theoretical_track_speeds"]
 
 
-def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False
+def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False,
+               rigid_row: tuple[Sequence[float], float] | None = None
                ) -> list[tuple[int, str, np.ndarray, np.ndarray, np.ndarray]]:
     """Per steady section: (index, kind, measured (3,), Kim et al. theory (3,), error %). Theory with the
     commanded mu and v = 50.27 mm/s, or (`measured`) sample by sample with the measured mu (the robot may roll)
-    and v = the mean of the three track speeds (the paper's own theory uses the robot's measured speed)."""
+    and v = the mean of the three track speeds (the paper's own theory uses the robot's measured speed).
+    `rigid_row` = (roller offsets, radius): the bends' theory is that of rigid rows of rollers
+    (kinematics.rigid_row_track_speeds) instead of Kim's law."""
     out = []
     s = result.rows[:, COL_S]
     for idx, kind, meas, lo, hi in steady_section_speeds(result, network, half_length):
         if measured:
             sel = (s > lo) & (s < hi)
             rows = result.rows[sel]
-            theo = np.mean([theoretical_track_speeds(network, row[COL_S], row[COL_MU], row[COL_SPEEDS].mean())
-                            for row in rows], axis=0)
+            theo = np.mean([theoretical_track_speeds(network, row[COL_S], row[COL_MU], row[COL_SPEEDS].mean(),
+                                                     rigid_row) for row in rows], axis=0)
         else:
-            theo = theoretical_track_speeds(network, 0.5 * (lo + hi), math.radians(result.mu_deg), V_MEAN)
+            theo = theoretical_track_speeds(network, 0.5 * (lo + hi), math.radians(result.mu_deg), V_MEAN,
+                                            rigid_row)
         out.append((idx, kind, meas, theo, 100.0 * (meas - theo) / theo))
     return out
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -14,6 +15,8 @@ from mpc3_sim.kinematics import (
     TRACK_NAMES,
     kim_track_speeds,
     mean_track_speed,
+    rigid_row_contacts,
+    rigid_row_track_speeds,
     robot_path_length,
     roller_heading,
     theoretical_track_speeds,
@@ -113,6 +116,81 @@ def test_theoretical_speeds_along_the_paper_network():
     np.testing.assert_allclose(theoretical_track_speeds(net, starts[2] + 0.1, mu, V), [V] * 3)
     np.testing.assert_allclose(theoretical_track_speeds(net, net.length + 0.1, mu, V), [V] * 3)
     np.testing.assert_allclose(theoretical_track_speeds(net, -0.1, mu, V), [V] * 3)
+
+
+ROW = (-0.08, 0.0, 0.08)   # m, the model's roller centres along the module
+ROLLER = 0.040             # m, their radius
+
+
+def test_rigid_row_single_roller_is_kim():
+    # one roller at the module's middle touches on the track's own path: Kim's law exactly, at any orientation
+    for mu in np.linspace(0.0, 2 * math.pi, 13):
+        np.testing.assert_allclose(rigid_row_track_speeds(V, R, r, mu, [0.0], ROLLER),
+                                   kim_track_speeds(V, R, r, mu), rtol=1e-12)
+
+
+def test_rigid_row_touches_in_the_middle_inside_and_at_the_ends_outside():
+    # inner side (convex along the track): the middle roller touches on Kim's path, the ends stay off
+    gaps, radii = rigid_row_contacts(R, r, 0.0, ROW, ROLLER)
+    assert gaps[1] == 0.0 and np.all(gaps[[0, 2]] > 5e-3)
+    assert radii[1] == pytest.approx(R - r, rel=1e-12)
+    # outer side (concave): the end rollers touch the outer wall circle R + r, the middle one stays off
+    gaps, radii = rigid_row_contacts(R, r, math.pi, ROW, ROLLER)
+    assert gaps[1] > 5e-3 and np.all(gaps[[0, 2]] < 1e-9)
+    np.testing.assert_allclose(radii[[0, 2]], R + r, rtol=1e-9)
+
+
+def test_rigid_row_contacts_against_brute_force_geometry():
+    # independent: push the row out along u until a roller centre gets r - a from the centre circle (a fine
+    # grid), and find each sphere's nearest wall point by sampling the torus
+    e_rho, t, b = np.eye(3)[0], np.eye(3)[1], np.eye(3)[2]
+    xs = np.array(ROW)
+
+    def centres(d, u):
+        return R * e_rho + d * u + xs[:, None] * t
+
+    def off_centre(d, u):
+        c = centres(d, u)
+        return np.hypot(np.hypot(c[:, 0], c[:, 1]) - R, c[:, 2])
+
+    for alpha in (0.4, 1.3, 2.1, 2.9):
+        u = -math.cos(alpha) * e_rho + math.sin(alpha) * b
+        off = functools.partial(off_centre, u=u)
+        ds = np.linspace(0.0, r - ROLLER, 200001)
+        d = max(dd for dd in ds[::1000] if off(dd).max() <= r - ROLLER)
+        d = max(dd for dd in ds[(ds >= d) & (ds <= d + 1e-3)] if off(dd).max() <= r - ROLLER)
+        gaps, radii = rigid_row_contacts(R, r, alpha, ROW, ROLLER)
+        np.testing.assert_allclose(gaps, (r - ROLLER) - off(d), atol=2e-6)
+        for k, c in enumerate(centres(d, u)):
+            theta0, phi0, span = 0.0, math.pi, (0.5, math.pi)
+            for _ in range(4):        # a grid over the torus, refined around its nearest point
+                theta, phi = np.meshgrid(np.linspace(theta0 - span[0], theta0 + span[0], 201),
+                                         np.linspace(phi0 - span[1], phi0 + span[1], 201))
+                wall = np.stack([(R + r * np.cos(phi)) * np.cos(theta), (R + r * np.cos(phi)) * np.sin(theta),
+                                 r * np.sin(phi)], axis=-1).reshape(-1, 3)
+                i = np.argmin(np.linalg.norm(wall - c, axis=1))
+                theta0, phi0, span = theta.ravel()[i], phi.ravel()[i], (span[0] / 20, span[1] / 20)
+            assert radii[k] == pytest.approx(math.hypot(wall[i, 0], wall[i, 1]), abs=1e-6)
+
+
+def test_rigid_row_speeds_against_kim():
+    for mu in np.linspace(0.0, 2 * math.pi, 25):
+        speeds = rigid_row_track_speeds(V, R, r, mu, ROW, ROLLER)
+        assert mean_track_speed(speeds) == pytest.approx(V, rel=1e-12)
+    # mu = 60 deg: A and C on the inner half touch in the middle, B on the outer meridian at R + r: Kim exactly
+    mu = math.radians(60)
+    np.testing.assert_allclose(rigid_row_track_speeds(V, R, r, mu, ROW, ROLLER), kim_track_speeds(V, R, r, mu),
+                               rtol=1e-9)
+    # mu = 0: B and C touch with their ends, farther from the bend's axis than their middles: faster than Kim,
+    # and the mean held, A slower
+    err = rigid_row_track_speeds(V, R, r, 0.0, ROW, ROLLER) / kim_track_speeds(V, R, r, 0.0) - 1.0
+    assert err[0] < -0.005 and err[1] > 0.001 and err[1] == pytest.approx(err[2], rel=1e-9)
+    net = paper()
+    s = net.section_starts[1] + 0.3
+    np.testing.assert_allclose(theoretical_track_speeds(net, s, mu, V, rigid_row=(ROW, ROLLER)),
+                               rigid_row_track_speeds(V, R, r, mu, ROW, ROLLER), rtol=1e-6)
+    with pytest.raises(ValueError):
+        rigid_row_contacts(R, r, 0.0, ROW, r)
 
 
 def test_robot_path_length_paper():
