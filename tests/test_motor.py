@@ -94,3 +94,57 @@ def test_retune_and_reset():
     assert motor.state.setpoint == 5.0 and tau == pytest.approx(0.1)
     motor.reset()
     assert motor.state.position == 0.0 and motor.limiter.value == 0.0 and motor.servo.integral == 0.0
+
+
+def _ramp_load_error(kii: float, dt: float = 1.0 / 30.0, seconds: float = 20.0) -> float:
+    """Speed error (rad/s) at the end of a falling ramp load on the input shaft, sampled like the 30 Hz
+    exchange: the paper's gains of config/params/differential.yaml, J = 8e-5 kg m^2, the load falling by
+    0.086 N m over 13 s as gravity's share does in the elbow (docs/sim_physics.md)."""
+    servo = SpeedServo(kp=0.0024, ki=0.1, torque_limit=0.25, kii=kii, angle_time=2.0)
+    inertia, rate, w = 8e-5, -0.086 / 13.0, PAPER_INPUT_SPEED
+    sub = 20                                   # the shaft integrated finer than the servo samples it
+    for n in range(int(seconds / dt)):
+        tau = servo.update(PAPER_INPUT_SPEED, w, dt)
+        for m in range(sub):
+            load = 0.086 + rate * (n * dt + m * dt / sub)
+            w += (tau - load) / inertia * dt / sub
+    return w - PAPER_INPUT_SPEED
+
+
+def test_leaky_second_integrator_cuts_the_ramp_lag():
+    # A PI lags the ramp by -rate / ki; the leaky integrator by -rate / (ki + kii T_a): 7 times less here.
+    rate = -0.086 / 13.0
+    pi = _ramp_load_error(0.0)
+    both = _ramp_load_error(0.3)
+    assert pi == pytest.approx(-rate / 0.1, rel=0.05)
+    assert both == pytest.approx(-rate / (0.1 + 0.3 * 2.0), rel=0.1)
+    assert abs(both) < abs(pi) / 5
+
+
+def test_leaky_second_integrator_off_is_the_plain_pi():
+    a, b = SpeedServo(kp=7.2e-3, ki=0.072, torque_limit=0.25), SpeedServo(7.2e-3, 0.072, 0.25, kii=0.0)
+    for n in range(300):
+        speed = 12.0 * math.sin(n * 0.05)
+        assert a.update(12.566, speed, DT) == b.update(12.566, speed, DT)
+    assert b.angle == 0.0 and b.integral2 == 0.0
+
+
+def test_leaky_second_integrator_holds_while_saturated_and_forgets():
+    servo = SpeedServo(kp=0.0024, ki=0.1, torque_limit=0.25, kii=0.3, angle_time=2.0)
+    taus = [servo.update(12.566, 0.0, DT) for _ in range(2000)]   # stalled shaft: the output reaches the limit
+    assert taus[-1] == 0.25 and servo.saturated and abs(servo.integral2) <= 0.25
+    angle, integral2 = servo.angle, servo.integral2   # from here on the lost angle is not piled up
+    servo.update(12.566, 0.0, DT)
+    assert 0.0 < servo.angle < angle and servo.integral2 == integral2
+    for _ in range(int(10.0 / DT)):           # and what was lost leaks away over T_a
+        servo.update(12.566, 0.0, DT)
+    assert abs(servo.angle) < abs(angle) * 1e-2 and servo.integral2 == integral2
+
+
+@given(dt=st.floats(0.0, 1e6), error=st.floats(-100.0, 100.0))
+def test_leaky_second_integrator_stays_bounded_for_any_dt(dt, error):
+    servo = SpeedServo(kp=0.0024, ki=0.1, torque_limit=0.25, kii=0.3, angle_time=2.0)
+    for _ in range(3):
+        tau = servo.update(error, 0.0, dt)
+    assert math.isfinite(tau) and abs(tau) <= 0.25
+    assert abs(servo.angle) <= abs(error) * 2.0 + 1e-12 and abs(servo.integral2) <= 0.25

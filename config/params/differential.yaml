@@ -17,11 +17,15 @@ mpc3_differential:
     # Gains for the 30 Hz torque exchange of config/params/sim.yaml (the servo is sampled at that rate). The
     # input sees J of about 8e-5 kg m^2 (robot and tracks through j/k); with the sample time T = 1/30 s,
     # kp T / J = 1.0 and ki T^2 / J = 1.4, inside the discrete PI's stability region: ki 0.2-0.3 oscillated
-    # (100 mm/s step to step), kp 0.0072 did already at 120 Hz. The integral still lags a ramp load by
-    # (d tau/dt) / ki: about +0.6 % on the mean track speed in the elbow, where gravity's share of the load
-    # falls (0.072 left +0.75 %). docs/sim_physics.md, "Control rate and servo".
+    # (100 mm/s step to step), kp 0.0072 did already at 120 Hz. A PI lags a ramp load by (d tau/dt) / ki:
+    # +0.6 % on the mean track speed in the elbow, where gravity's share of the load falls. The leaky second
+    # integrator cuts that lag to (d tau/dt) / (ki + kii T_a) = 1/7 of it: kii = 0.3 is a tenth of the
+    # stability bound kp ki / J = 3.0, T_a = 2 s forgets a start or a stall. docs/sim_physics.md,
+    # "Control rate and servo".
     servo_kp: 0.0024                  # N m s/rad
     servo_ki: 0.1                     # N m/rad
+    servo_kii: 0.3                    # N m/(rad s)
+    servo_angle_time: 2.0             # s
     acceleration_filter_time_constant: 0.01   # s
     # rigid: the couplings act through the 30 Hz exchange, so K dt^2 / J and C dt / J (J = 1.5e-3 kg m^2, a
     # slipping track) must stay below about 1: 10 N m/rad and 0.2 N m s/rad oscillated and threw the robot out

@@ -34,7 +34,9 @@ import numpy as np
 
 from .gear_train import GearTrain
 from .motor import (
+    DEFAULT_ANGLE_TIME,
     DEFAULT_KI,
+    DEFAULT_KII,
     DEFAULT_KP,
     DEFAULT_MAX_ACCELERATION,
     DEFAULT_MAX_SPEED,
@@ -66,6 +68,8 @@ class DrivetrainParams:
     input_inertia: float = 0.0
     kp: float = DEFAULT_KP
     ki: float = DEFAULT_KI
+    kii: float = DEFAULT_KII
+    angle_time: float = DEFAULT_ANGLE_TIME
     torque_limit: float = DEFAULT_TORQUE_LIMIT
     max_speed: float = DEFAULT_MAX_SPEED
     max_acceleration: float = DEFAULT_MAX_ACCELERATION
@@ -129,11 +133,11 @@ class SingleMotorDrivetrain(Drivetrain):
     def __init__(self, params: DrivetrainParams):
         super().__init__(params)
         p = params
-        self.motor = Motor.create(p.kp, p.ki, p.torque_limit, p.max_speed, p.max_acceleration)
+        self.motor = Motor.create(p.kp, p.ki, p.torque_limit, p.max_speed, p.max_acceleration, p.kii, p.angle_time)
 
     def retune(self, params: DrivetrainParams) -> None:
         self.params = p = params
-        self.motor.tune(p.kp, p.ki, p.torque_limit, p.max_speed, p.max_acceleration)
+        self.motor.tune(p.kp, p.ki, p.torque_limit, p.max_speed, p.max_acceleration, p.kii, p.angle_time)
 
     @property
     def motor_state(self) -> MotorState:
@@ -238,8 +242,8 @@ class PredefinedDrivetrain(Drivetrain):
         self.ratio = params.k / params.j
         self.limiter = SpeedLimiter(params.max_speed, params.max_acceleration)
         gain = self.ratio ** 2 / 3.0
-        self.servos = [SpeedServo(params.kp * gain, params.ki * gain, params.torque_limit * self.ratio / 3.0)
-                       for _ in range(3)]
+        self.servos = [SpeedServo(params.kp * gain, params.ki * gain, params.torque_limit * self.ratio / 3.0,
+                                  params.kii * gain, params.angle_time) for _ in range(3)]
         self.arc_length = 0.0    # m, set from /mpc3/progress
         self.setpoints = np.zeros(3)
         self._motor_state = MotorState()
@@ -249,9 +253,8 @@ class PredefinedDrivetrain(Drivetrain):
         gain = self.ratio ** 2 / 3.0
         self.limiter.max_speed, self.limiter.max_acceleration = params.max_speed, params.max_acceleration
         for servo in self.servos:
-            servo.kp, servo.ki = params.kp * gain, params.ki * gain
-            servo.torque_limit = params.torque_limit * self.ratio / 3.0
-            servo.integral = min(max(servo.integral, -servo.torque_limit), servo.torque_limit)
+            servo.retune(params.kp * gain, params.ki * gain, params.torque_limit * self.ratio / 3.0,
+                         params.kii * gain, params.angle_time)
 
     def set_arc_length(self, s: float) -> None:
         if math.isfinite(s):

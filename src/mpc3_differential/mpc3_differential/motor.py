@@ -4,7 +4,13 @@ The servo acts on the input shaft only. In the differential drivetrains the inpu
 directly: it follows from the track speeds through the gear train's constraint (omega_u = (k/j) mean(omega_O) for
 the 3-OOD).
 
-    e = omega_set - omega_u,   tau_u = sat(K_p e + x),   dx/dt = K_i e  (held while it would deepen saturation)
+    e = omega_set - omega_u,   tau_u = sat(K_p e + x + y),   dx/dt = K_i e  (held while it would deepen saturation)
+    d theta/dt = e - theta / T_a,   dy/dt = K_ii theta  (e and y held while the output is saturated)
+
+The second, leaky integrator (K_ii, T_a; off with K_ii = 0) answers a ramp load. A PI lags a load that changes at
+d tau/dt by e = (d tau/dt) / K_i; with it the lag is (d tau/dt) / (K_i + K_ii T_a). theta is the angle the shaft
+has lost to the setpoint, forgotten over T_a, so a start or a stall is not made up for later as a position loop
+would. Continuous-time stability (J s^3 + K_p s^2 + K_i s + K_ii, no leak): K_ii < K_p K_i / J.
 
 Default gains: the input shaft sees the tracks' inertia reflected through the gears, J_u = (j/k)^2 sum(J_track +
 m r^2 / 3) = 4.5e-5 kg m^2 (three 1.5e-3 kg m^2 tracks in air) to 8e-5 kg m^2 (with the 2.2 kg robot on them).
@@ -25,6 +31,8 @@ from .speed_limiter import SpeedLimiter
 
 DEFAULT_KP = 7.2e-3         # N m s/rad
 DEFAULT_KI = 0.072          # N m/rad
+DEFAULT_KII = 0.0           # N m/(rad s): the leaky second integrator, off
+DEFAULT_ANGLE_TIME = 2.0    # s, its leak time constant T_a
 DEFAULT_TORQUE_LIMIT = 0.25  # N m
 DEFAULT_MAX_SPEED = 20.0    # rad/s (191 rpm)
 DEFAULT_MAX_ACCELERATION = 60.0  # rad/s^2: 0 -> 120 rpm in 0.21 s
@@ -33,19 +41,32 @@ PAPER_INPUT_SPEED = 4.0 * math.pi  # 120 rpm
 
 @dataclass
 class SpeedServo:
-    """PI speed controller with a symmetric output limit; anti-windup: the integral stops at the limit."""
+    """PI speed controller (plus an optional leaky second integrator for ramp loads, see the module docstring)
+    with a symmetric output limit; anti-windup: the integrals stop at the limit."""
 
     kp: float
     ki: float
     torque_limit: float
+    kii: float = DEFAULT_KII
+    angle_time: float = DEFAULT_ANGLE_TIME
     integral: float = 0.0
+    angle: float = 0.0        # rad, the leaky angle error theta
+    integral2: float = 0.0    # N m, y = K_ii * integral of theta
     saturated: bool = False
 
     def update(self, setpoint: float, speed: float, dt: float) -> float:
         """Torque (N m) for this step; dt = 0 updates nothing but the proportional part."""
         error = setpoint - speed
         limit = self.torque_limit
-        p_term = self.kp * error
+        if self.kii > 0.0 and dt > 0.0:
+            # exact for an error held over the step, so any dt leaves theta bounded by |e| T_a; the leak runs
+            # always, the error and the integral only pile up while the output is not at its limit
+            decay = math.exp(-dt / self.angle_time)
+            self.angle *= decay
+            if not self.saturated:
+                self.angle += error * self.angle_time * (1.0 - decay)
+                self.integral2 = min(max(self.integral2 + self.kii * self.angle * dt, -limit), limit)
+        p_term = self.kp * error + self.integral2
         candidate = self.integral + self.ki * error * dt
         # Anti-windup: integrate no further than the point where the output reaches its limit.
         if candidate > self.integral:
@@ -58,8 +79,14 @@ class SpeedServo:
         self.saturated = abs(unsat) >= limit * (1.0 - 1e-9)  # at the limit or beyond it
         return torque
 
+    def retune(self, kp: float, ki: float, torque_limit: float, kii: float, angle_time: float) -> None:
+        """New gains and limit while running; the integrals are clamped to the new limit."""
+        self.kp, self.ki, self.torque_limit, self.kii, self.angle_time = kp, ki, torque_limit, kii, angle_time
+        self.integral = min(max(self.integral, -torque_limit), torque_limit)
+        self.integral2 = min(max(self.integral2, -torque_limit), torque_limit)
+
     def reset(self) -> None:
-        self.integral = 0.0
+        self.integral = self.angle = self.integral2 = 0.0
         self.saturated = False
 
 
@@ -82,13 +109,14 @@ class Motor:
 
     @classmethod
     def create(cls, kp: float = DEFAULT_KP, ki: float = DEFAULT_KI, torque_limit: float = DEFAULT_TORQUE_LIMIT,
-               max_speed: float = DEFAULT_MAX_SPEED, max_acceleration: float = DEFAULT_MAX_ACCELERATION) -> Motor:
-        return cls(SpeedLimiter(max_speed, max_acceleration), SpeedServo(kp, ki, torque_limit))
+               max_speed: float = DEFAULT_MAX_SPEED, max_acceleration: float = DEFAULT_MAX_ACCELERATION,
+               kii: float = DEFAULT_KII, angle_time: float = DEFAULT_ANGLE_TIME) -> Motor:
+        return cls(SpeedLimiter(max_speed, max_acceleration), SpeedServo(kp, ki, torque_limit, kii, angle_time))
 
-    def tune(self, kp: float, ki: float, torque_limit: float, max_speed: float, max_acceleration: float) -> None:
-        """New gains and limits while running (the servo's integral is clamped to the new limit)."""
-        self.servo.kp, self.servo.ki, self.servo.torque_limit = kp, ki, torque_limit
-        self.servo.integral = min(max(self.servo.integral, -torque_limit), torque_limit)
+    def tune(self, kp: float, ki: float, torque_limit: float, max_speed: float, max_acceleration: float,
+             kii: float = DEFAULT_KII, angle_time: float = DEFAULT_ANGLE_TIME) -> None:
+        """New gains and limits while running (the servo's integrals are clamped to the new limit)."""
+        self.servo.retune(kp, ki, torque_limit, kii, angle_time)
         self.limiter.max_speed, self.limiter.max_acceleration = max_speed, max_acceleration
 
     def step(self, command: float, shaft_speed: float, dt: float) -> float:

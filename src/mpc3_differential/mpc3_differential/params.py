@@ -14,7 +14,15 @@ from mpc3_sim.executors import EXECUTORS
 from mpc3_sim.param_table import ParamSpec, by_name, check_named
 
 from .drivetrains import DRIVETRAINS, DrivetrainParams
-from .motor import DEFAULT_KI, DEFAULT_KP, DEFAULT_MAX_ACCELERATION, DEFAULT_MAX_SPEED, DEFAULT_TORQUE_LIMIT
+from .motor import (
+    DEFAULT_ANGLE_TIME,
+    DEFAULT_KI,
+    DEFAULT_KII,
+    DEFAULT_KP,
+    DEFAULT_MAX_ACCELERATION,
+    DEFAULT_MAX_SPEED,
+    DEFAULT_TORQUE_LIMIT,
+)
 
 _D = DrivetrainParams()
 
@@ -39,6 +47,10 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("servo_kp", DEFAULT_KP, "Speed servo proportional gain.", 0.0, 10.0, dynamic=True,
               unit="N m s/rad"),
     ParamSpec("servo_ki", DEFAULT_KI, "Speed servo integral gain.", 0.0, 1000.0, dynamic=True, unit="N m/rad"),
+    ParamSpec("servo_kii", DEFAULT_KII, "Speed servo: gain of the leaky second integrator on the lost shaft angle "
+              "(answers ramp loads; 0: a plain PI).", 0.0, 1000.0, dynamic=True, unit="N m/(rad s)"),
+    ParamSpec("servo_angle_time", DEFAULT_ANGLE_TIME, "Speed servo: leak time constant of the lost-angle "
+              "integrator.", 1e-3, 1e4, dynamic=True, unit="s"),
     ParamSpec("acceleration_filter_time_constant", _D.acceleration_filter_time_constant,
               "Low-pass time constant on the measured track accelerations (gear inertia terms).", 0.0, 1.0,
               dynamic=True, unit="s"),
@@ -74,6 +86,7 @@ def drivetrain_params(values: dict[str, object]) -> DrivetrainParams:
         k=float(v["k"]), j=float(v["j"]), side_gear_inertia=float(v["side_gear_inertia"]),
         ring_inertia=float(v["ring_inertia"]), output_inertia=float(v["output_inertia"]),
         input_inertia=float(v["input_inertia"]), kp=float(v["servo_kp"]), ki=float(v["servo_ki"]),
+        kii=float(v["servo_kii"]), angle_time=float(v["servo_angle_time"]),
         torque_limit=float(v["motor_torque_limit"]), max_speed=float(v["max_speed"]),
         max_acceleration=float(v["max_acceleration"]),
         acceleration_filter_time_constant=float(v["acceleration_filter_time_constant"]),
