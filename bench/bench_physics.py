@@ -15,6 +15,7 @@ touches a bend's wall, the body centred and aligned), with how far those rows th
     python bench/bench_physics.py                      # mu = 0, 30, 60 deg, whole network, control 30 Hz
     python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
     python bench/bench_physics.py --quick              # mu = 0 only, stops after the elbow
+    python bench/bench_physics.py --ensemble 5         # 5 runs per mu: bend errors as mean +- s.d.
 """
 
 from __future__ import annotations
@@ -51,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
     ap.add_argument("--contact-processing", type=float, default=WorldSettings.contact_processing_threshold,
                     help="m, contact points farther from the wall stay out of the solver (default %(default)g)")
+    ap.add_argument("--ensemble", type=int, default=1, metavar="N",
+                    help="N runs per mu, inserted at mu + k x --spread (k = 0..N-1): the bends' errors as mean, "
+                         "s.d. and worst member (the run is chaotic: tiny changes move a bend's mean by tenths of "
+                         "a percent)")
+    ap.add_argument("--spread", type=float, default=1e-4, help="deg between the ensemble's insertion orientations")
     args = ap.parse_args(argv)
     network = paper_network()
     robot = paper_robot()
@@ -60,6 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = network.sections[1].s_end if args.quick else None
     control = args.control_rate or settings.physics_rate_hz
     all_ok = True
+    ensembles: dict[float, list] = {}
     for mu in mus:
         probes: list[np.ndarray] = []   # per control step: heading n, b (rad), front caster yaw and needed (rad)
 
@@ -70,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
 
         res = paper_run(mu, robot=robot, network=network, settings=settings, control_rate_hz=control, stop_s=stop,
                         each=probe)
+        members = [res] + [paper_run(mu + k * args.spread, robot=robot, network=network, settings=settings,
+                                     control_rate_hz=control, stop_s=stop) for k in range(1, args.ensemble)]
+        ensembles[mu] = members
         diag = np.array(probes)
         rtf = res.real_time_factor
         passed = res.finished or res.stopped
@@ -107,8 +117,40 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {'':18s}body heading off the tangent: n {d[0] * 1e3:+6.1f} b {d[1] * 1e3:+6.1f} mrad;"
                       f" front caster yaw A/B/C {yaw[0]:+5.1f} {yaw[1]:+5.1f} {yaw[2]:+5.1f} deg, rolling on the"
                       f" path needs {need[0]:+5.1f} {need[1]:+5.1f} {need[2]:+5.1f}")
+    if args.ensemble > 1:
+        all_ok &= print_ensembles(ensembles, network, robot.body.length / 2, args.spread)
     print("all targets met" if all_ok else "some targets MISSED")
     return 0
+
+
+def print_ensembles(ensembles: dict[float, list], network, half: float, spread: float) -> bool:
+    """Per mu and section: each track's error against Kim (commanded mu) over the ensemble's members, as mean,
+    s.d. and worst member; ok when the mean is within the target. Also the mean error at the measured mu."""
+    n = len(next(iter(ensembles.values())))
+    print(f"ensemble: {n} runs per mu, inserted at mu + k x {spread:g} deg (k = 0..{n - 1}); error % against Kim "
+          "at the commanded mu as mean +- s.d. (worst member), and the mean at the measured mu")
+    ok_all = True
+    for mu, members in ensembles.items():
+        if not all(r.finished or r.stopped for r in members):
+            print(f"  mu = {mu:5.1f} deg: {sum(not (r.finished or r.stopped) for r in members)} of {n} runs did "
+                  "NOT PASS the network")
+            ok_all = False
+        fixed = [kim_errors(r, network, half) for r in members]
+        measured = [kim_errors(r, network, half, measured=True) for r in members]
+        for j, (idx, kind, *_rest) in enumerate(fixed[0]):
+            if any(len(f) <= j or f[j][0] != idx for f in fixed):
+                continue   # a member did not reach this section's steady part
+            err = np.array([f[j][4] for f in fixed])             # (members, 3)
+            err_m = np.array([m[j][4] for m in measured]).mean(axis=0)
+            mean, sd = err.mean(axis=0), err.std(axis=0)
+            worst = err[np.argmax(np.abs(err), axis=0), range(3)]
+            ok = bool(np.abs(mean).max() <= TOLERANCE[kind])
+            ok_all &= ok
+            cells = "  ".join(f"{'ABC'[i]} {mean[i]:+5.2f} +- {sd[i]:4.2f} ({worst[i]:+5.2f})" for i in range(3))
+            print(f"  mu = {mu:5.1f} section {idx} {kind:8s} {cells}  measured mu: {err_m[0]:+5.2f} "
+                  f"{err_m[1]:+5.2f} {err_m[2]:+5.2f}  (target {TOLERANCE[kind]:g} % on the mean: "
+                  f"{'ok' if ok else 'MISSED'})")
+    return ok_all
 
 
 if __name__ == "__main__":

@@ -132,6 +132,42 @@ def test_sliding_after_the_body_left_the_far_end_is_not_counted(tmp_path, paper,
     assert np.all(counted >= inside - 1e-12) and np.all(counted <= inside + 0.002 / RATE + 1e-12), counted
 
 
+def _stalled_run(paper, stall_at: float, tail: float):
+    """A run that stops advancing at t = stall_at s and spins its tracks (2 mm/s of sliding) for `tail` s more."""
+    from dataclasses import replace
+
+    run = bf.constant_speed_run(paper, 0.0, V, rate_hz=RATE, friction_force=(-3.0, 0.0), sliding=(0.0, 0.0))
+    moving = run.subset(run.t <= stall_at)
+    extra = np.arange(1, round(tail * RATE) + 1) / RATE + moving.t[-1]
+    k = np.concatenate([np.arange(len(moving)), np.full(extra.size, len(moving) - 1)])
+    stalled = moving.subset(k)                        # index arrays repeat the last sample
+    sliding = stalled.sliding.copy()
+    sliding[len(moving):, :, 0] = 0.002
+    return replace(stalled, t=np.concatenate([moving.t, extra]), sliding=sliding)
+
+
+def test_a_stalled_run_is_analysed_up_to_the_runners_verdict(tmp_path, paper, network_path):
+    """The runner stops a run once s has not advanced stall_distance in stall_time s (paper_mu0: 5 mm in 5 s);
+    the nodes then run on until stopped, for as long as the wall clock takes. The analysis ends at the verdict, so
+    a stalled run's slip totals repeat."""
+    data = bf.run_custom_data(network_path, 0, scenario="paper_mu0")
+    short = bf.write_bag(tmp_path / "short", _stalled_run(paper, 10.0, 8.0), data)
+    long = bf.write_bag(tmp_path / "long", _stalled_run(paper, 10.0, 20.0), data)
+    a, b = analyze_bag(short), analyze_bag(long)
+    verdict = 10.0 + 5.0                               # 5 s after the last advance (the sample at t = 10 s)
+    assert a.t[-1] == pytest.approx(verdict, abs=1.0 / RATE + 1e-9) and b.t[-1] == a.t[-1]
+    np.testing.assert_allclose(a.work.totals()["slip_distance"], b.work.totals()["slip_distance"], rtol=1e-12)
+    ramp = 0.5 / RATE                                  # the trapezoid's half interval where the sliding starts
+    np.testing.assert_allclose(a.work.totals()["slip_distance"], 0.002 * (a.t[-1] - 10.0 - ramp), rtol=1e-9)
+    assert any("the robot stalled" in w and "the analysis ends at t = " in w for w in b.warnings)
+    whole = analyze_bag(long, AnalysisOptions(end_at_stall=False))
+    assert whole.t[-1] == pytest.approx(30.0, abs=1e-9)
+    np.testing.assert_allclose(whole.work.totals()["slip_distance"], 0.002 * (20.0 - ramp), rtol=1e-9)
+    # a run that never stalls is analysed whole
+    moving = analyze_bag(_bag(tmp_path, paper, network_path, 0, name="moving", custom=data))
+    assert not any("stalled" in w for w in moving.warnings)
+
+
 def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
     # log times far from sim time (a recorder stamping wall time): /mpc3/progress is mapped through the stamps
     bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013,

@@ -44,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="|slip ratio| above which a track slips or drags (default 0.05)")
     p.add_argument("--min-normal-force", type=non_negative_float, default=1.0, metavar="N",
                    help="normal force below which a track has no contact (default 1 N)")
+    p.add_argument("--whole-bag", action="store_true",
+                   help="analyse every sample; by default a stalled run's analysis ends where the scenario "
+                        "runner's stall check stopped it (the bag's scenario)")
     return p
 
 
@@ -61,7 +64,8 @@ def main(args: Sequence[str] | None = None) -> int:
         network=parsed.network, orientation_deg=parsed.orientation_deg, measured_mu=parsed.measured_mu,
         robot=parsed.robot, speed=parsed.speed, settle_margin=parsed.settle_margin,
         slip_threshold=parsed.slip_threshold, min_normal_force=parsed.min_normal_force,
-        figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty())
+        figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty(),
+        end_at_stall=not parsed.whole_bag)
     try:
         report = analyze_bags(parsed.bags, parsed.out, options)
     except AnalysisError as exc:

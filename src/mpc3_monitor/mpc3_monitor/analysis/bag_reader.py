@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,14 @@ class BagData:
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
+
+
+def truncated(data: BagData, keep: np.ndarray) -> BagData:
+    """The samples where `keep` (a (N,) bool mask) holds; the bag's custom data and message counts stay."""
+    n = len(data)
+    sliced = {f.name: getattr(data, f.name)[keep] for f in fields(data)
+              if isinstance(getattr(data, f.name), np.ndarray) and getattr(data, f.name).shape[:1] == (n,)}
+    return replace(data, **sliced)
 
 
 def _stamp(msg: Any) -> float:

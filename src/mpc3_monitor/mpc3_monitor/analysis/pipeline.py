@@ -12,7 +12,7 @@ import numpy as np
 
 from .. import metrics as mt
 from .. import sections as sx
-from .bag_reader import AnalysisError, BagData, read_bag
+from .bag_reader import AnalysisError, BagData, read_bag, truncated
 
 PAPER_ROBOT_LENGTH = 0.200  # m, L_R, used only when no robot config can be read
 
@@ -35,6 +35,9 @@ class AnalysisOptions:
     smoothing: float = 0.5  # s, centred moving average of the track-mean speed used as v
     figures: bool = True
     progress: bool = False
+    # end the analysis where the scenario runner's stall check decided (the bag's scenario, StallWatch): the nodes
+    # run on until they are stopped, and that tail depends on the wall clock
+    end_at_stall: bool = True
 
 
 @dataclass(frozen=True)
@@ -48,6 +51,7 @@ class RunParameters:
     scenario: str
     speed: float | None  # m/s, None: from the track speeds
     sources: dict[str, str] = field(default_factory=dict)  # where each value came from
+    scenario_config: Any | None = None  # mpc3_sim.config.scenario.ScenarioConfig the bag names, if found
 
 
 @dataclass(frozen=True)
@@ -189,8 +193,24 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
         network_path=network_path, network=network, orientation=orientation, robot_length=robot_length,
         sprocket_diameter=sprocket, drivetrain=options_or(custom.get("mpc3.drivetrain"),
                                                           scenario.drivetrain if scenario else "unknown"),
-        scenario=scenario_name or bag.name, speed=speed, sources=sources)
+        scenario=scenario_name or bag.name, speed=speed, sources=sources, scenario_config=scenario)
     return params, warnings
+
+
+def stall_verdict(t: np.ndarray, s: np.ndarray, scenario: Any) -> tuple[float, float] | None:
+    """(t, s) of the first sample at which the scenario runner's stall check (health.StallWatch with the scenario's
+    stop.stall_distance and stop.stall_time, the motor commanded by its profile) calls the robot stalled; None if
+    it never does. t is sim time (s), as in /mpc3/progress."""
+    from mpc3_sim.config.scenario import profile_speed
+
+    from ..health import StallWatch
+
+    watch = StallWatch(scenario.stop.stall_distance, scenario.stop.stall_time)
+    for ti, si in zip(t.tolist(), s.tolist(), strict=True):
+        watch.update(ti, si, profile_speed(scenario.motor, ti) != 0.0)
+        if watch.stalled:
+            return ti, si
+    return None
 
 
 def options_or(value: str | None, fallback: str) -> str:
@@ -246,6 +266,15 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
     """Every metric and statistic of one read bag."""
     params, warnings = run_parameters(data, options)
     network = params.network
+    if options.end_at_stall and params.scenario_config is not None and len(data) and np.all(np.isfinite(data.s)):
+        verdict = stall_verdict(data.t, data.s, params.scenario_config)
+        if verdict is not None and np.any(data.t > verdict[0]):
+            stop = params.scenario_config.stop
+            left_out = int(np.count_nonzero(data.t > verdict[0]))
+            data = truncated(data, data.t <= verdict[0])
+            warnings.append(f"the robot stalled: s = {verdict[1]:.3f} m did not advance {stop.stall_distance:g} m in "
+                            f"{stop.stall_time:g} s of sim time; the analysis ends at t = {verdict[0]:.2f} s, where "
+                            f"the scenario runner stopped the run ({left_out} later samples left out)")
     thresholds = mt.SlipThresholds(slip_ratio=options.slip_threshold, min_normal_force=options.min_normal_force)
     tracks = mt.evaluate_tracks(
         data.omega, data.ground_speed, data.sliding[..., 0], data.sliding[..., 1], data.force[..., 0],
