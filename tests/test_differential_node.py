@@ -194,7 +194,9 @@ def test_mrinspect_gives_track_a_half_the_torque(node_env, tmp_path, harness):
 
 
 def test_bad_commands_and_joint_states_are_refused_and_the_node_keeps_running(node_env, tmp_path, harness):
-    with start(node_env, tmp_path, side_gear_inertia=0.0, max_acceleration=1e6) as proc:
+    # servo_kii 0: a plain PI, whose torque stays put while the shaft is at the setpoint (the leaky second
+    # integrator would still be working off the angle lost while the shaft ran up)
+    with start(node_env, tmp_path, side_gear_inertia=0.0, max_acceleration=1e6, servo_kii=0.0) as proc:
         harness.wait_connected()
         harness.command(W_IN)
         harness.run_until((0.0, 0.0, 0.0), lambda t, m: m.effort[0] > 0.0, "the command")
