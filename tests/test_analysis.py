@@ -160,12 +160,29 @@ def test_a_stalled_run_is_analysed_up_to_the_runners_verdict(tmp_path, paper, ne
     ramp = 0.5 / RATE                                  # the trapezoid's half interval where the sliding starts
     np.testing.assert_allclose(a.work.totals()["slip_distance"], 0.002 * (a.t[-1] - 10.0 - ramp), rtol=1e-9)
     assert any("the robot stalled" in w and "the analysis ends at t = " in w for w in b.warnings)
-    whole = analyze_bag(long, AnalysisOptions(end_at_stall=False))
+    whole = analyze_bag(long, AnalysisOptions(end_at_stop=False))
     assert whole.t[-1] == pytest.approx(30.0, abs=1e-9)
     np.testing.assert_allclose(whole.work.totals()["slip_distance"], 0.002 * (20.0 - ramp), rtol=1e-9)
     # a run that never stalls is analysed whole
     moving = analyze_bag(_bag(tmp_path, paper, network_path, 0, name="moving", custom=data))
     assert not any("stalled" in w for w in moving.warnings)
+
+
+def test_a_finished_run_is_analysed_up_to_the_first_sample_past_the_far_end(tmp_path, paper, network_path):
+    """The sim reports /mpc3/finished once s > length; the runner stops there, the nodes run on a while."""
+    from dataclasses import replace
+
+    run = bf.constant_speed_run(paper, 0.0, V, rate_hz=RATE)
+    extra = np.arange(1, 31) / RATE + run.t[-1]          # 3 s more, carried out of the pipe
+    k = np.concatenate([np.arange(len(run)), np.full(extra.size, len(run) - 1)])
+    longer = run.subset(k)
+    s = np.concatenate([run.s, paper.length + 0.01 + (extra - extra[0]) * V])
+    bag = bf.write_bag(tmp_path / "bag", replace(longer, t=np.concatenate([run.t, extra]), s=s),
+                       bf.run_custom_data(network_path, 0))
+    result = analyze_bag(bag)
+    first_past = np.nonzero(s > paper.length)[0][0]
+    assert len(result.t) == first_past + 1 and result.data.s[-1] > paper.length
+    assert len(analyze_bag(bag, AnalysisOptions(end_at_stop=False)).t) == len(s)
 
 
 def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):

@@ -7,7 +7,13 @@ import re
 from types import SimpleNamespace
 
 import pytest
-from mpc3_monitor.scenario import COMMAND_TOPIC, command_delivered, command_taken, run_scenario
+from mpc3_monitor.scenario import (
+    COMMAND_TOPIC,
+    command_delivered,
+    command_taken,
+    recording_settled,
+    run_scenario,
+)
 from mpc3_sim.config import config_dir
 from mpc3_sim.config.scenario import load_scenario
 
@@ -84,3 +90,22 @@ def test_a_stall_is_told_from_the_progress_samples_themselves(tmp_path, node_env
     # progress), not from the runner's own timing
     t = float(re.search(r"\(t = ([0-9.]+) s\)", str(failed.value)).group(1))
     assert 13.5 < t < 15.0, failed.value
+    # the runner paused the sim and let the recorder settle before stopping it: the bag holds every step up to the
+    # verdict, and the analysis ends there (the runner reports the last sample it had seen, the analysis the first
+    # stalled one)
+    from mpc3_monitor.analysis import AnalysisOptions, analyze_bag
+
+    result = analyze_bag(tmp_path / "bag", AnalysisOptions(figures=False))
+    assert any("the robot stalled" in w for w in result.warnings)
+    assert t - 0.5 <= result.data.t[-1] <= t + 0.005      # the message rounds t to 10 ms
+
+
+def test_the_recording_has_settled_once_two_reports_agree():
+    reports = [(10, 5), (20, 10)]
+    assert not recording_settled(reports, since=2)            # no report since the pause yet
+    reports.append((25, 12))
+    assert not recording_settled(reports, since=2)            # one: still draining, maybe
+    reports.append((26, 13))
+    assert not recording_settled(reports, since=2)
+    reports.append((26, 13))
+    assert recording_settled(reports, since=2)

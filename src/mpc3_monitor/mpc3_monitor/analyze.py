@@ -45,8 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--min-normal-force", type=non_negative_float, default=1.0, metavar="N",
                    help="normal force below which a track has no contact (default 1 N)")
     p.add_argument("--whole-bag", action="store_true",
-                   help="analyse every sample; by default a stalled run's analysis ends where the scenario "
-                        "runner's stall check stopped it (the bag's scenario)")
+                   help="analyse every sample; by default the analysis ends where the scenario runner stops a "
+                        "run: at the first sample past the far end, or at its stall verdict (the bag's scenario)")
     return p
 
 
@@ -65,7 +65,7 @@ def main(args: Sequence[str] | None = None) -> int:
         robot=parsed.robot, speed=parsed.speed, settle_margin=parsed.settle_margin,
         slip_threshold=parsed.slip_threshold, min_normal_force=parsed.min_normal_force,
         figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty(),
-        end_at_stall=not parsed.whole_bag)
+        end_at_stop=not parsed.whole_bag)
     try:
         report = analyze_bags(parsed.bags, parsed.out, options)
     except AnalysisError as exc:

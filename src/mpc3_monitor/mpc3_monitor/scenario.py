@@ -93,7 +93,10 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
 
 # Topics the recorder must have subscribed before the sim takes its first step.
 COMMAND_TOPIC = "/mpc3/motor/command"
+RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
 DIFFERENTIAL_NODE = "mpc3_differential"   # node name, and the hardware_id of its diagnostics
+RECORDER_STATUS = "mpc3_monitor: recorder"   # the monitor's diagnostics status with its per-topic counts
+SETTLE_TOPICS = ("/joint_states", "/mpc3/progress")   # what the analysis reads every step of
 RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
                   "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
 
@@ -133,6 +136,7 @@ class _Watcher:
         self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, every)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
         self.differential_status: dict[str, str] = {}   # key -> value of the differential's latest diagnostics
+        self.recorder_reports: list[tuple[int, ...]] = []  # the monitor's recorder counts of SETTLE_TOPICS, in order
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, reliable)
 
     def _on_diagnostics(self, msg) -> None:
@@ -140,6 +144,9 @@ class _Watcher:
         for status in msg.status:
             if status.hardware_id == DIFFERENTIAL_NODE:
                 self.differential_status = {kv.key: kv.value for kv in status.values}
+            elif status.name == RECORDER_STATUS:
+                values = {kv.key: kv.value for kv in status.values}
+                self.recorder_reports.append(tuple(int(values.get(f"count {t}", "0")) for t in SETTLE_TOPICS))
 
     def _on_clock(self, msg) -> None:
         self.callbacks += 1
@@ -188,24 +195,47 @@ def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST) -> bool:
                for t in topics)
 
 
-def resume_sim(node, spin, timeout: float) -> None:
-    """Call /mpc3_sim/resume (std_srvs/Trigger) from `node`, serving callbacks with `spin(seconds)`."""
+def call_sim_service(node, spin, service: str, timeout: float) -> None:
+    """Call the sim's std_srvs/Trigger `service` from `node`, serving callbacks with `spin(seconds)`."""
     from std_srvs.srv import Trigger
 
-    client = node.create_client(Trigger, "/mpc3_sim/resume")
+    client = node.create_client(Trigger, service)
     try:
         deadline = time.monotonic() + timeout
         while not client.service_is_ready():
             if time.monotonic() > deadline:
-                raise ScenarioFailedError(f"the sim's /mpc3_sim/resume service did not appear in {timeout} s")
+                raise ScenarioFailedError(f"the sim's {service} service did not appear in {timeout} s")
             spin(0.05)
         future = client.call_async(Trigger.Request())
         while not future.done():
             if time.monotonic() > deadline:
-                raise ScenarioFailedError(f"/mpc3_sim/resume did not answer in {timeout} s")
+                raise ScenarioFailedError(f"{service} did not answer in {timeout} s")
             spin(0.05)
     finally:
         node.destroy_client(client)
+
+
+def resume_sim(node, spin, timeout: float) -> None:
+    call_sim_service(node, spin, "/mpc3_sim/resume", timeout)
+
+
+def recording_settled(reports: list[tuple[int, ...]], since: int) -> bool:
+    """True once two of the recorder's reports after index `since` show the same counts: nothing is in flight."""
+    return len(reports) >= since + 2 and reports[-1] == reports[-2]
+
+
+def finish_recording(node, spin, reports: list[tuple[int, ...]], timeout: float) -> bool:
+    """Pause the sim and wait until the recorder has everything it sent (recording_settled), so the bag holds
+    every step up to the stop condition: a message still in flight when the sim exits is lost. False if that
+    took longer than `timeout` s."""
+    call_sim_service(node, spin, "/mpc3_sim/pause", timeout)
+    since = len(reports)
+    deadline = time.monotonic() + timeout
+    while not recording_settled(reports, since):
+        if time.monotonic() > deadline:
+            return False
+        spin(0.05)
+    return True
 
 
 def command_taken(status: dict[str, str]) -> bool:
@@ -286,7 +316,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     # disable=None: tqdm turns itself off when stderr is not a terminal (logs, CI) instead of spamming it
     bar = tqdm(total=round(network.length, 3), unit="m", desc=scenario.name, disable=None if progress else True,
                file=sys.stderr, bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3f}/{total:.3f} m {postfix}")
-    stop_reason = ""
+    stop_reason = failure = ""
     try:
         for name in ("monitor", "differential", "sim"):
             procs[name] = start(commands[name], env, logs[name])
@@ -318,16 +348,21 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 break
             if watcher.stall.stalled:
                 stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest /clock
-                raise ScenarioFailedError(
-                    f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
-                    f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
-                    f"(t = {stall_t:.2f} s)")
+                failure = (f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
+                           f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
+                           f"(t = {stall_t:.2f} s)")
+                break
             if now - wall_start > scenario.stop.max_wall_time:
                 raise ScenarioFailedError(f"wall-time limit {scenario.stop.max_wall_time} s reached at t = {t:.2f} s")
         wall = time.monotonic() - wall_start
         final_t, final_s = watcher.sim_time, watcher.progress[0]
+        if not finish_recording(watcher.node, watcher.spin_once, watcher.recorder_reports, RECORDING_SETTLE_TIMEOUT):
+            print(f"warning: the recorder did not settle within {RECORDING_SETTLE_TIMEOUT:g} s of pausing the sim: "
+                  "the bag may miss the last steps", file=sys.stderr)
         peaks = {name: peak_rss_mib(proc.pid) for name, proc in procs.items()}
         cpu = {name: cpu_seconds(proc.pid) for name, proc in procs.items()}
+        if failure:
+            raise ScenarioFailedError(failure)
     finally:
         bar.close()
         errors = []

@@ -35,9 +35,10 @@ class AnalysisOptions:
     smoothing: float = 0.5  # s, centred moving average of the track-mean speed used as v
     figures: bool = True
     progress: bool = False
-    # end the analysis where the scenario runner's stall check decided (the bag's scenario, StallWatch): the nodes
-    # run on until they are stopped, and that tail depends on the wall clock
-    end_at_stall: bool = True
+    # end the analysis where the scenario runner stops a run: at the first sample past the far end, or at its stall
+    # verdict (the bag's scenario, StallWatch). The nodes run on until they are stopped, for as long as the wall
+    # clock takes, so that tail would not repeat.
+    end_at_stop: bool = True
 
 
 @dataclass(frozen=True)
@@ -197,6 +198,22 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
     return params, warnings
 
 
+def _until_stop(data: BagData, network: Any, scenario: Any | None, warnings: list[str]) -> BagData:
+    """The samples up to where the scenario runner stops the run: the first one past the far end (s > length, the
+    sim's /mpc3/finished), or its stall verdict (stall_verdict), whichever comes first."""
+    past = np.nonzero(data.s > network.length)[0]
+    end = float(data.t[past[0]]) if past.size else math.inf
+    verdict = stall_verdict(data.t, data.s, scenario) if scenario is not None else None
+    if verdict is not None and verdict[0] < end:
+        end = verdict[0]
+        stop = scenario.stop
+        warnings.append(f"the robot stalled: s = {verdict[1]:.3f} m did not advance {stop.stall_distance:g} m in "
+                        f"{stop.stall_time:g} s of sim time; the analysis ends at t = {verdict[0]:.2f} s, where the "
+                        f"scenario runner stopped the run ({int(np.count_nonzero(data.t > end))} later samples "
+                        "left out)")
+    return truncated(data, data.t <= end) if np.any(data.t > end) else data
+
+
 def stall_verdict(t: np.ndarray, s: np.ndarray, scenario: Any) -> tuple[float, float] | None:
     """(t, s) of the first sample at which the scenario runner's stall check (health.StallWatch with the scenario's
     stop.stall_distance and stop.stall_time, the motor commanded by its profile) calls the robot stalled; None if
@@ -266,15 +283,8 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
     """Every metric and statistic of one read bag."""
     params, warnings = run_parameters(data, options)
     network = params.network
-    if options.end_at_stall and params.scenario_config is not None and len(data) and np.all(np.isfinite(data.s)):
-        verdict = stall_verdict(data.t, data.s, params.scenario_config)
-        if verdict is not None and np.any(data.t > verdict[0]):
-            stop = params.scenario_config.stop
-            left_out = int(np.count_nonzero(data.t > verdict[0]))
-            data = truncated(data, data.t <= verdict[0])
-            warnings.append(f"the robot stalled: s = {verdict[1]:.3f} m did not advance {stop.stall_distance:g} m in "
-                            f"{stop.stall_time:g} s of sim time; the analysis ends at t = {verdict[0]:.2f} s, where "
-                            f"the scenario runner stopped the run ({left_out} later samples left out)")
+    if options.end_at_stop and len(data) and np.all(np.isfinite(data.s)):
+        data = _until_stop(data, network, params.scenario_config, warnings)
     thresholds = mt.SlipThresholds(slip_ratio=options.slip_threshold, min_normal_force=options.min_normal_force)
     tracks = mt.evaluate_tracks(
         data.omega, data.ground_speed, data.sliding[..., 0], data.sliding[..., 1], data.force[..., 0],
