@@ -66,15 +66,15 @@ class SpeedServo:
             if not self.saturated:
                 self.angle += error * self.angle_time * (1.0 - decay)
                 self.integral2 = min(max(self.integral2 + self.kii * self.angle * dt, -limit), limit)
-        p_term = self.kp * error + self.integral2
+        rest = self.kp * error + self.integral2   # the output but for the first integral
         candidate = self.integral + self.ki * error * dt
         # Anti-windup: integrate no further than the point where the output reaches its limit.
         if candidate > self.integral:
-            candidate = min(candidate, max(self.integral, limit - p_term))
+            candidate = min(candidate, max(self.integral, limit - rest))
         else:
-            candidate = max(candidate, min(self.integral, -limit - p_term))
+            candidate = max(candidate, min(self.integral, -limit - rest))
         self.integral = min(max(candidate, -limit), limit)
-        unsat = p_term + self.integral
+        unsat = rest + self.integral
         torque = min(max(unsat, -limit), limit)
         self.saturated = abs(unsat) >= limit * (1.0 - 1e-9)  # at the limit or beyond it
         return torque
