@@ -40,19 +40,32 @@ def test_passes_the_whole_network(mu_deg):
     assert rows[-1, COL_T] < 1.15 * (net.length - ROBOT.body.length / 2) / V_MEAN
 
 
+# The run is chaotic: an insertion 1e-4 deg off moves a bend's mean track speed by up to half a percent (s.d. of
+# 0.1-0.5 % between runs, docs/sim_physics.md), so the accuracy is judged on the mean of an ensemble, as
+# `bench/bench_physics.py --ensemble` does: runs inserted at mu + k x SPREAD deg, k = 0..ENSEMBLE-1.
+ENSEMBLE, SPREAD = 3, 1e-4
+
+
+def _ensemble_speeds(mu_deg: float, measured: bool) -> list[tuple[int, str, np.ndarray, np.ndarray]]:
+    """Per steady section: (index, kind, ensemble mean of the measured speeds, ensemble mean of Kim's)."""
+    per_run = [kim_errors(_run(mu_deg + k * SPREAD), paper_network(), ROBOT.body.length / 2, measured=measured)
+               for k in range(ENSEMBLE)]
+    return [(idx, kind, np.mean([run[j][2] for run in per_run], axis=0), np.mean([run[j][3] for run in per_run],
+                                                                                  axis=0))
+            for j, (idx, kind, *_rest) in enumerate(per_run[0])]
+
+
 @pytest.mark.parametrize("mu_deg", [
     0.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 30 -> 35.4 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.41 %,"
-               " B +1.68 %, C -3.93 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
+        reason="the robot rolls 30 -> 35.5 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.4 %,"
+               " B +1.6 %, C -3.9 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 60 -> 64.6 deg (either sign, run to run) by the U-bend: A +2.86 %, C -2.94 % off Kim"
-               " at the commanded mu; the elbow -1.90 / +1.51 / +1.40 % (its A/C split is bistable), see"
-               " docs/sim_physics.md")),
+        reason="the robot rolls 60 -> 65 deg by the U-bend: A +3.4 %, C -3.3 % off Kim at the commanded mu; the"
+               " elbow's A/C split -2.4 / +1.1 / +0.9 %, see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
-    res = _run(mu_deg)
-    for idx, kind, measured, theory, _ in kim_errors(res, paper_network(), ROBOT.body.length / 2):
+    for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=False):
         tol = 0.01 if kind == "straight" else 0.015
         assert measured == pytest.approx(theory, rel=tol), f"section {idx}"
 
@@ -61,12 +74,10 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
     0.0,
     30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the body heading breaks the mirror symmetry; on one branch A -2.36 % at the measured mu,"
-               " on the other within 0.7 % (which branch a run takes changes with tiny changes), see"
+        reason="elbow: the body heading breaks the mirror symmetry, A -2.6 % at the measured mu (C +1.0 %), see"
                " docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
-    res = _run(mu_deg)
-    for idx, kind, measured, theory, _ in kim_errors(res, paper_network(), ROBOT.body.length / 2, measured=True):
+    for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=True):
         tol = 0.01 if kind == "straight" else 0.015
         assert measured == pytest.approx(theory, rel=tol), f"section {idx}"
