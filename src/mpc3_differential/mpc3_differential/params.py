@@ -14,17 +14,8 @@ from mpc3_sim.executors import EXECUTORS
 from mpc3_sim.param_table import ParamSpec, by_name, check_named
 
 from .drivetrains import DRIVETRAINS, DrivetrainParams
-from .motor import (
-    DEFAULT_ANGLE_TIME,
-    DEFAULT_KI,
-    DEFAULT_KII,
-    DEFAULT_KP,
-    DEFAULT_MAX_ACCELERATION,
-    DEFAULT_MAX_SPEED,
-    DEFAULT_TORQUE_LIMIT,
-)
 
-_D = DrivetrainParams()
+_D = DrivetrainParams()   # the defaults (the motor's from motor.py)
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -38,18 +29,18 @@ SPECS: tuple[ParamSpec, ...] = (
               unit="kg m^2"),
     ParamSpec("input_inertia", _D.input_inertia, "Inertia of the input shaft (motor rotor + worm).", 0.0, 1.0,
               unit="kg m^2"),
-    ParamSpec("motor_torque_limit", DEFAULT_TORQUE_LIMIT, "Motor torque limit on the input shaft.", 1e-4, 100.0,
+    ParamSpec("motor_torque_limit", _D.torque_limit, "Motor torque limit on the input shaft.", 1e-4, 100.0,
               dynamic=True, unit="N m"),
-    ParamSpec("max_speed", DEFAULT_MAX_SPEED, "Limit on |input shaft speed setpoint|.", 0.01, 1000.0,
+    ParamSpec("max_speed", _D.max_speed, "Limit on |input shaft speed setpoint|.", 0.01, 1000.0,
               dynamic=True, unit="rad/s"),
-    ParamSpec("max_acceleration", DEFAULT_MAX_ACCELERATION, "Limit on |d setpoint / dt|.", 0.01, 1e6,
+    ParamSpec("max_acceleration", _D.max_acceleration, "Limit on |d setpoint / dt|.", 0.01, 1e6,
               dynamic=True, unit="rad/s^2"),
-    ParamSpec("servo_kp", DEFAULT_KP, "Speed servo proportional gain.", 0.0, 10.0, dynamic=True,
+    ParamSpec("servo_kp", _D.kp, "Speed servo proportional gain.", 0.0, 10.0, dynamic=True,
               unit="N m s/rad"),
-    ParamSpec("servo_ki", DEFAULT_KI, "Speed servo integral gain.", 0.0, 1000.0, dynamic=True, unit="N m/rad"),
-    ParamSpec("servo_kii", DEFAULT_KII, "Speed servo: gain of the leaky second integrator on the lost shaft angle "
+    ParamSpec("servo_ki", _D.ki, "Speed servo integral gain.", 0.0, 1000.0, dynamic=True, unit="N m/rad"),
+    ParamSpec("servo_kii", _D.kii, "Speed servo: gain of the leaky second integrator on the lost shaft angle "
               "(answers ramp loads; 0: a plain PI).", 0.0, 1000.0, dynamic=True, unit="N m/(rad s)"),
-    ParamSpec("servo_angle_time", DEFAULT_ANGLE_TIME, "Speed servo: leak time constant of the lost-angle "
+    ParamSpec("servo_angle_time", _D.angle_time, "Speed servo: leak time constant of the lost-angle "
               "integrator.", 1e-3, 1e4, dynamic=True, unit="s"),
     ParamSpec("acceleration_filter_time_constant", _D.acceleration_filter_time_constant,
               "Low-pass time constant on the measured track accelerations (gear inertia terms).", 0.0, 1.0,
