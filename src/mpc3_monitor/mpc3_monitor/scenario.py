@@ -91,12 +91,12 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
     return path
 
 
-# Topics the recorder must have subscribed before the sim takes its first step.
 COMMAND_TOPIC = "/mpc3/motor/command"
-RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
 DIFFERENTIAL_NODE = "mpc3_differential"   # node name, and the hardware_id of its diagnostics
 RECORDER_STATUS = "mpc3_monitor: recorder"   # the monitor's diagnostics status with its per-topic counts
 SETTLE_TOPICS = ("/joint_states", "/mpc3/progress")   # what the analysis reads every step of
+RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
+# Topics the recorder must have subscribed before the sim takes its first step.
 RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
                   "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
 
