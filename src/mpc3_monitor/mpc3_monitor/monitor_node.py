@@ -25,7 +25,7 @@ from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from mpc3_sim.executors import make_executor
-from mpc3_sim.param_table import by_name, declare_validated, first_line, refuse_change
+from mpc3_sim.param_table import declare_validated, first_line, refuse_change
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -40,7 +40,7 @@ from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 from . import cdr_fields as cdr
 from . import metrics as m
 from .health import ERROR, OK, STALE, ContactLossWatch, PeerWatch, StallWatch, track_level
-from .monitor_params import SPECS, MonitorParams, validate
+from .monitor_params import SPEC_BY_NAME, SPECS, MonitorParams, validate
 from .recorder import BagRecorder, RecorderError, default_bag_path, environment_custom_data, package_version
 from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
@@ -192,12 +192,11 @@ class MonitorNode(Node):
             raise StartupError(f"parameter bag_path: {path}: {first_line(exc)}") from None
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        spec_by_name = by_name(SPECS)
         for param in params:
-            reason = refuse_change(spec_by_name, param.name, param.value, getattr(self.params, param.name, None))
+            reason = refuse_change(SPEC_BY_NAME, param.name, param.value, getattr(self.params, param.name, None))
             if reason is not None:
                 return SetParametersResult(successful=False, reason=reason)
-        values = {**self.params.__dict__, **{p.name: p.value for p in params if p.name in spec_by_name}}
+        values = {**self.params.__dict__, **{p.name: p.value for p in params if p.name in SPEC_BY_NAME}}
         new, problems = validate(values)
         if new is None:
             name, reason = problems[0]

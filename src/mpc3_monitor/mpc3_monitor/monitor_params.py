@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from mpc3_differential.drivetrains import DRIVETRAINS
 from mpc3_sim.executors import EXECUTORS
-from mpc3_sim.param_table import ParamSpec, by_name, check_all, check_named
+from mpc3_sim.param_table import ParamSpec, by_name, check_all
 
 STORAGES = ("mcap", "sqlite3")
 
@@ -68,10 +68,6 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain).", choices=DRIVETRAINS),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
-
-
-def check_value(name: str, value: object) -> str | None:
-    return check_named(SPEC_BY_NAME, name, value)
 
 
 @dataclass(frozen=True)
