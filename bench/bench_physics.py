@@ -25,6 +25,7 @@ import argparse
 import numpy as np
 from paper_run import (
     COL_S,
+    ConfigError,
     WorldSettings,
     body_heading_error,
     front_caster_needed,
@@ -57,11 +58,18 @@ def main(argv: list[str] | None = None) -> int:
                          "s.d. and worst member (the run is chaotic: tiny changes move a bend's mean by tenths of "
                          "a percent)")
     ap.add_argument("--spread", type=float, default=1e-4, help="deg between the ensemble's insertion orientations")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="change config/robot.yaml for this run: a dotted key under robot and a YAML value, e.g. "
+                         "module.track.middle_lateral_friction_ratio=1.0 or module.track.roller_yaw=null; repeatable")
+    ap.add_argument("--gravity", type=float, default=WorldSettings.gravity, help="m/s^2 (0: the bends' geometry alone)")
     args = ap.parse_args(argv)
     network = paper_network()
-    robot = paper_robot()
+    try:
+        robot = paper_robot(args.overrides)
+    except (ValueError, ConfigError) as exc:
+        ap.error(str(exc))
     settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations,
-                             contact_processing_threshold=args.contact_processing)
+                             contact_processing_threshold=args.contact_processing, gravity=args.gravity)
     mus = args.mu if args.mu else ([0.0] if args.quick else [0.0, 30.0, 60.0])
     stop = network.sections[1].s_end if args.quick else None
     control = args.control_rate or settings.physics_rate_hz

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pybullet
 import yaml
+from pydantic import ValidationError
 
 REPO = Path(__file__).resolve().parents[1]
 for _pkg in ("mpc3_sim", "mpc3_differential"):
@@ -36,7 +37,8 @@ for _pkg in ("mpc3_sim", "mpc3_differential"):
 
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
-from mpc3_sim.config import load_network, load_robot  # noqa: E402
+from mpc3_sim.config import ConfigError, load_network, load_robot  # noqa: E402
+from mpc3_sim.config.loader import read_yaml, validation_problems  # noqa: E402
 from mpc3_sim.config.robot import RobotConfig  # noqa: E402
 from mpc3_sim.geometry import PipeNetwork  # noqa: E402
 from mpc3_sim.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
@@ -71,8 +73,30 @@ def make_paper_drivetrain(values: dict[str, Any] | None = None) -> Drivetrain:
     return make_drivetrain(str(v["drivetrain"]), drivetrain_params(v))
 
 
-def paper_robot() -> RobotConfig:
-    return load_robot(REPO / "config" / "robot.yaml")
+ROBOT_YAML = REPO / "config" / "robot.yaml"
+
+
+def paper_robot(overrides: Sequence[str] = ()) -> RobotConfig:
+    """config/robot.yaml, with `overrides` ("module.track.lateral_friction_ratio=0.2": a dotted key under `robot`
+    and a YAML value; `null` removes an optional part) applied before validation."""
+    if not overrides:
+        return load_robot(ROBOT_YAML)
+    doc = read_yaml(ROBOT_YAML)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"robot override {item!r}: expected KEY=VALUE")
+        *parents, leaf = key.split(".")
+        node = doc["robot"]
+        for part in parents:
+            if not isinstance(node.get(part), dict):
+                raise ValueError(f"robot override {item!r}: robot.{key} is not in {ROBOT_YAML}")
+            node = node[part]
+        node[leaf] = yaml.safe_load(text)
+    try:
+        return RobotConfig.model_validate(doc["robot"])
+    except ValidationError as exc:
+        raise ConfigError(f"{ROBOT_YAML} with {' '.join(overrides)}", validation_problems(exc, ("robot",))) from None
 
 
 def paper_network(name: str = "paper") -> PipeNetwork:
@@ -175,11 +199,10 @@ def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
     return roller_heading(sec.radius, world.network.inner_radius, mu, x, sec.plane)
 
 
-__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "V_MEAN", "PaperRunResult", "SimWorld", "WorldSettings",
-           "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
+__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
+           "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
            "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "roller_offsets",
-           "section_mu",
-           "steady_section_speeds", "theoretical_track_speeds"]
+           "section_mu", "steady_section_speeds", "theoretical_track_speeds"]
 
 
 def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False,

@@ -39,6 +39,8 @@ robot:
       # Friction across the track (along the roller axle) = 0.3 x along: 1.0 and 0.6 let the robot roll about
       # its axis in the bends (docs/sim_physics.md); the rigid row (roller_yaw: null) needed 0.1.
       lateral_friction_ratio: 0.3
+      # Optional middle_lateral_friction_ratio: the middle roller's own ratio (default: the one above). 1.0 there
+      # holds the elbows but not the roll (docs/sim_physics.md, "The middle roller's grip").
       # Caster rollers: a real track bends sideways (lateral link play / belt bending) to follow the curved path
       # the wall turns under it in a bend (front and rear rollers up to +-11 deg in the paper's bends). The front
       # and rear rollers yaw about the radial axis, coupled front = -rear; the middle one sits at the tilt pivot.

@@ -58,6 +58,10 @@ def _write(tmp_path, mutate):
     (lambda d: d["module"]["track"].update(lateral_friction_ratio=1.5), "robot.module.track.lateral_friction_ratio",
      "less than or equal to 1"),
     (lambda d: d["module"].update(extended_contact_radius=0.09), "robot", "do not fit"),
+    (lambda d: d["module"]["track"].update(middle_lateral_friction_ratio=0.0),
+     "robot.module.track.middle_lateral_friction_ratio", "greater than 0"),
+    (lambda d: d["module"]["track"].update(roller_count=4, roller_spacing=0.08, middle_lateral_friction_ratio=1.0),
+     "robot.module.track", "no middle roller"),
     (lambda d: d["module"]["track"]["roller_yaw"].update(limit_deg=60.0), "robot.module.track.roller_yaw.limit_deg",
      "less than or equal to 45"),
 ])
@@ -67,3 +71,12 @@ def test_bad_values_name_the_key_and_the_reason(tmp_path, mutate, key, reason):
     assert info.value.key == key
     assert reason in info.value.reason
     assert str(info.value).startswith(f"{tmp_path / 'robot.yaml'}: {key}: ")
+
+
+def test_the_middle_roller_may_have_its_own_lateral_friction(tmp_path):
+    shipped = load_robot(ROBOT).module.track
+    assert shipped.middle_lateral_friction_ratio is None
+    assert shipped.lateral_friction_ratios() == [shipped.lateral_friction_ratio] * shipped.roller_count
+    track = load_robot(_write(tmp_path, lambda d: d["module"]["track"].update(
+        middle_lateral_friction_ratio=1.0))).module.track
+    assert track.lateral_friction_ratios() == [shipped.lateral_friction_ratio, 1.0, shipped.lateral_friction_ratio]

@@ -247,10 +247,10 @@ class SimWorld:
             for pipe in self._pipe_ids:
                 p.setCollisionFilterPair(rid, pipe, -1, -1, 0, physicsClientId=c)
         for row in self._rollers:
-            for j in row:
+            for j, ratio in zip(row, t.lateral_friction_ratios(), strict=True):
                 # axle = link z: friction across the track scaled by the lateral ratio (sideways compliance)
                 p.changeDynamics(rid, j, lateralFriction=t.friction, rollingFriction=0.0, spinningFriction=0.0,
-                                 anisotropicFriction=[1.0, 1.0, t.lateral_friction_ratio], physicsClientId=c)
+                                 anisotropicFriction=[1.0, 1.0, ratio], physicsClientId=c)
         s = self.robot.module.spring
         lim = self.robot.module.tilt_limit
         for j_slide, j_tilt in zip(self._slides, self._tilts, strict=True):

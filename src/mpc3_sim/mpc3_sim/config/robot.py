@@ -60,7 +60,23 @@ class TrackConfig(StrictModel):
     friction: Positive               # Coulomb coefficient of the track surface (combined with the wall's by product)
     lateral_friction_ratio: float = Field(gt=0.0, le=1.0, allow_inf_nan=False, strict=False)
     # ratio of friction across the track (along the roller axle) to friction along it
+    middle_lateral_friction_ratio: float | None = Field(default=None, gt=0.0, le=1.0, allow_inf_nan=False,
+                                                        strict=False)
+    # the same ratio for the middle roller of an odd row (at the tilt pivot) alone; None: lateral_friction_ratio
     roller_yaw: RollerYawConfig | None = None     # None: rollers fixed in yaw (rigid row)
+
+    @model_validator(mode="after")
+    def _middle_exists(self) -> TrackConfig:
+        if self.middle_lateral_friction_ratio is not None and self.roller_count % 2 == 0:
+            raise ValueError("middle_lateral_friction_ratio: an even row of rollers has no middle roller")
+        return self
+
+    def lateral_friction_ratios(self) -> list[float]:
+        """Across/along friction ratio of each roller, rear to front."""
+        ratios = [self.lateral_friction_ratio] * self.roller_count
+        if self.middle_lateral_friction_ratio is not None:
+            ratios[self.roller_count // 2] = self.middle_lateral_friction_ratio
+        return ratios
 
 
 class ModuleConfig(StrictModel):

@@ -1,0 +1,43 @@
+"""bench/paper_run.paper_robot: config/robot.yaml changed by dotted KEY=VALUE overrides (bench_physics --set)."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+from conftest import REPO
+from mpc3_sim.config import ConfigError
+
+sys.path.insert(0, str(REPO / "bench"))
+from paper_run import paper_robot
+
+
+def test_no_override_is_the_shipped_robot():
+    assert paper_robot() == paper_robot(())
+
+
+def test_overrides_change_only_their_keys():
+    shipped = paper_robot()
+    robot = paper_robot(["module.track.middle_lateral_friction_ratio=1.0", "module.track.roller_yaw=null",
+                         "module.spring.stiffness=5600"])
+    assert robot.module.track.middle_lateral_friction_ratio == 1.0
+    assert robot.module.track.roller_yaw is None
+    assert robot.module.spring.stiffness == 5600.0
+    assert robot.module.track.lateral_friction_ratio == shipped.module.track.lateral_friction_ratio
+    assert robot.body == shipped.body
+
+
+@pytest.mark.parametrize(("override", "key"), [
+    ("module.track.colour=red", "robot.module.track.colour"),
+    ("module.track.lateral_friction_ratio=2", "robot.module.track.lateral_friction_ratio"),
+])
+def test_a_bad_override_names_the_key(override, key):
+    with pytest.raises(ConfigError) as info:
+        paper_robot([override])
+    assert [p.key for p in info.value.problems] == [key]
+
+
+@pytest.mark.parametrize("override", ["module.track.friction", "=1", "module.nothing.friction=1"])
+def test_a_malformed_override_is_refused(override):
+    with pytest.raises(ValueError, match="robot override"):
+        paper_robot([override])
