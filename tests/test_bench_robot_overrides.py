@@ -12,8 +12,10 @@ sys.path.insert(0, str(REPO / "bench"))
 from paper_run import paper_robot
 
 
-def test_no_override_is_the_shipped_robot():
-    assert paper_robot() == paper_robot(())
+def test_an_override_to_the_shipped_value_is_the_shipped_robot():
+    # the override path (read, patch, validate) against load_robot's: the same config when nothing changes
+    shipped = paper_robot()
+    assert paper_robot([f"module.track.friction={shipped.module.track.friction!r}"]) == shipped
 
 
 def test_overrides_change_only_their_keys():
