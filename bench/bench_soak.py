@@ -114,20 +114,16 @@ class Counter:
 
 
 def call_pause(counter: Counter, timeout: float = 20.0) -> str:
+    from mpc3_monitor.service_call import ServiceCallError, call_service
     from std_srvs.srv import Trigger
 
     client = counter.node.create_client(Trigger, "/mpc3_sim/pause")
-    deadline = time.monotonic() + timeout
-    while not client.service_is_ready():
-        if time.monotonic() > deadline:
-            return "pause service not available"
-        counter.spin(0.05)
-    future = client.call_async(Trigger.Request())
-    while not future.done():
-        if time.monotonic() > deadline:
-            return "pause timed out"
-        counter.spin(0.05)
-    return future.result().message
+    try:
+        return call_service(client, Trigger.Request(), counter.spin, timeout).message
+    except ServiceCallError as error:
+        return str(error)
+    finally:
+        counter.node.destroy_client(client)
 
 
 def bag_contents(bag: Path, warmup_ns: int) -> tuple[dict[str, int], dict[str, set[int]], dict[str, int]]:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 from conftest import wait_for
+from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -110,11 +111,11 @@ class Harness:
         from rclpy.parameter import Parameter
 
         client = self.node.create_client(SetParameters, "/mpc3_differential/set_parameters")
-        wait_for(client.service_is_ready, 20.0, self.spin, "the parameter service")
-        future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
-        wait_for(future.done, 10.0, self.spin, f"setting {name}")
-        self.node.destroy_client(client)
-        return future.result().results[0]
+        try:
+            request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+            return call_service(client, request, self.spin, timeout=20.0).results[0]
+        finally:
+            self.node.destroy_client(client)
 
     def close(self) -> None:
         self.node.destroy_node()

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 from conftest import wait_for
+from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -207,11 +208,9 @@ def test_setpoint_is_held_at_max_speed_even_against_a_huge_command(node_env, tmp
         from rclpy.parameter import Parameter
 
         client = fake_sim.node.create_client(SetParameters, "/mpc3_differential/set_parameters")
-        wait_for(client.service_is_ready, 20.0, fake_sim.spin, "the parameter service")
-        future = client.call_async(SetParameters.Request(
-            parameters=[Parameter("max_speed", value=3.0).to_parameter_msg()]))
-        wait_for(future.done, 10.0, fake_sim.spin, "set max_speed")
-        assert future.result().results[0].successful
+        reply = call_service(client, SetParameters.Request(
+            parameters=[Parameter("max_speed", value=3.0).to_parameter_msg()]), fake_sim.spin, timeout=20.0)
+        assert reply.results[0].successful
         fake_sim.command(1e9)
         fake_sim.wait_diag(lambda v: v["setpoint (rad/s)"] == "3", "the new clamp", track_speed=track)
         assert proc.stop(signal.SIGTERM) == 0

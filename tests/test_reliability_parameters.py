@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import wait_for
+from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -129,9 +130,7 @@ class ParamClient:
         assert proc.proc.poll() is None, proc.log()
 
     def _call(self, client, request):
-        future = client.call_async(request)
-        wait_for(future.done, 15.0, self.spin, "a parameter service reply")
-        return future.result()
+        return call_service(client, request, self.spin, timeout=15.0)   # setting a value twice does no harm
 
     def set(self, name: str, value):
         from rclpy.parameter import Parameter

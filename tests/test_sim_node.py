@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import wait_for
+from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -94,11 +95,8 @@ class Replier:
         wait_for(condition, timeout, spin=self.spin, what=what)
 
     def call(self, name: str):
-        client = self.clients[name]
-        self.wait(lambda: client.service_is_ready(), what=f"service {name}")
-        future = client.call_async(self.Trigger.Request())
-        self.wait(future.done, what=f"{name} response")
-        return future.result()
+        # reset, pause and resume are idempotent: a copy sent again after a lost reply does no harm
+        return call_service(self.clients[name], self.Trigger.Request(), self.spin, timeout=30.0)
 
     def last_diagnostics(self) -> dict[str, str]:
         status = self.topics["/diagnostics"][-1].status[0]

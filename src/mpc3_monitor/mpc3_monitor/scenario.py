@@ -23,6 +23,7 @@ from mpc3_sim.config.scenario import ScenarioConfig, load_scenario, profile_spee
 
 from .health import StallWatch
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
+from .service_call import ServiceCallError, call_service
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
@@ -196,21 +197,15 @@ def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST) -> bool:
 
 
 def call_sim_service(node, spin, service: str, timeout: float) -> None:
-    """Call the sim's std_srvs/Trigger `service` from `node`, serving callbacks with `spin(seconds)`."""
+    """Call the sim's std_srvs/Trigger `service` (pause, resume: idempotent) from `node`, serving callbacks with
+    `spin(seconds)`; the request is sent again until answered (service_call.call_service)."""
     from std_srvs.srv import Trigger
 
     client = node.create_client(Trigger, service)
     try:
-        deadline = time.monotonic() + timeout
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                raise ScenarioFailedError(f"the sim's {service} service did not appear in {timeout} s")
-            spin(0.05)
-        future = client.call_async(Trigger.Request())
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise ScenarioFailedError(f"{service} did not answer in {timeout} s")
-            spin(0.05)
+        call_service(client, Trigger.Request(), spin, timeout)
+    except ServiceCallError as error:
+        raise ScenarioFailedError(str(error)) from None
     finally:
         node.destroy_client(client)
 

@@ -230,9 +230,10 @@ class SimNode(Node):
 
     def _on_resume(self, request, response):
         was = self.paused
-        self.paused = False
-        self.wait_started = time.monotonic()
-        self.pacer.set_factor(self.params.real_time_factor)
+        if was:    # a resume sent again to a running sim (service_call's resend) leaves its clocks alone
+            self.paused = False
+            self.wait_started = time.monotonic()
+            self.pacer.set_factor(self.params.real_time_factor)
         response.success = True
         response.message = f"{'already running' if not was else 'resumed'} at t = {self._sim_time():.6f} s"
         return response
