@@ -3,7 +3,7 @@
     ros2 run mpc3_monitor scenario config/scenarios/paper_mu0.yaml [--drivetrain rigid] [--orientation-deg 30]
 
 The runner is an ordinary ROS 2 user of the suite: it publishes `/mpc3/motor/command` (std_msgs/Float64) as
-`ros2 topic pub` would, and watches `/clock`, `/mpc3/progress` and `/mpc3/finished`.
+`ros2 topic pub` would, and watches `/mpc3/progress` (which carries its step's sim time) and `/mpc3/finished`.
 """
 
 from __future__ import annotations
@@ -110,25 +110,23 @@ class _Watcher:
         from diagnostic_msgs.msg import DiagnosticArray
         from mpc3_sim.executors import make_executor
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        from rosgraph_msgs.msg import Clock
         from std_msgs.msg import Bool, Float64, Float64MultiArray
 
         self.node = rclpy.create_node("mpc3_scenario_runner", context=context)
-        # the C++ EventsExecutor: the runner shares the two cores with the lockstep nodes, so its /clock
-        # callbacks should cost as little CPU as theirs
+        # the C++ EventsExecutor: the runner shares the two cores with the lockstep nodes, so its callbacks
+        # should cost as little CPU as theirs
         self.executor = make_executor("events", context)
         self.executor.add_node(self.node)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latest = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)  # only the newest state matters
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.command_pub = self.node.create_publisher(Float64, COMMAND_TOPIC, reliable)
-        self.sim_time = 0.0
+        self.sim_time = 0.0         # s, the stamp of the latest progress sample: no /clock subscription, whose
+        # every-control-step callbacks (240 Hz against progress's 30) cost the lockstep nodes' cores
         self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
         self.finished = False
         self.callbacks = 0          # callbacks served so far: spin_once stops once a pass serves none
         self._float64 = Float64
-        self.node.create_subscription(Clock, "/clock", self._on_clock, latest)
         # every progress sample, in order: the stall check runs on each one at its own stamp, so its verdict does not
         # depend on how often this process gets the CPU
         every = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -149,15 +147,12 @@ class _Watcher:
                 values = {kv.key: kv.value for kv in status.values}
                 self.recorder_reports.append(tuple(int(values.get(f"count {t}", "0")) for t in SETTLE_TOPICS))
 
-    def _on_clock(self, msg) -> None:
-        self.callbacks += 1
-        self.sim_time = msg.clock.sec + msg.clock.nanosec * 1e-9
-
     def _on_progress(self, msg) -> None:
         self.callbacks += 1
         self.progress = list(msg.data)
         if len(msg.data) >= 5:
             t = float(msg.data[4])        # the step's sim time
+            self.sim_time = t
             self.stall.update(t, float(msg.data[0]), self._commanded(t))
 
     def _on_finished(self, msg) -> None:
@@ -168,9 +163,9 @@ class _Watcher:
         self.command_pub.publish(self._float64(data=float(speed)))
 
     def spin_once(self, timeout: float, max_callbacks: int = 100) -> None:
-        """Wait up to `timeout` for work, then serve everything that is ready (one callback per call would let
-        the fast /clock starve /mpc3/progress), stopping at the first pass that finds nothing: idle passes cost
-        CPU the lockstep nodes on the same cores need."""
+        """Wait up to `timeout` for work, then serve everything that is ready (one callback per call would let a
+        burst of /mpc3/progress samples queue up), stopping at the first pass that finds nothing: idle passes
+        cost CPU the lockstep nodes on the same cores need."""
         self.executor.spin_once(timeout_sec=timeout)
         for _ in range(max_callbacks):
             before = self.callbacks
@@ -342,7 +337,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"
                 break
             if watcher.stall.stalled:
-                stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest /clock
+                stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest one
                 failure = (f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
                            f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
                            f"(t = {stall_t:.2f} s)")
