@@ -37,6 +37,7 @@ from paper_run import (
     roller_offsets,
     section_mu,
     steady_section_speeds,
+    traversal_faults,
 )
 
 TOLERANCE = {"straight": 1.0, "bend": 1.5}   # %, the targets
@@ -90,8 +91,10 @@ def main(argv: list[str] | None = None) -> int:
         ensembles[mu] = members
         diag = np.array(probes)
         rtf = res.real_time_factor
-        passed = res.finished or res.stopped
-        print(f"mu = {mu:5.1f} deg: {'passed' if passed else 'DID NOT PASS'}; sim {res.sim_time:.2f} s, "
+        faults = traversal_faults(res, network, robot.body.length / 2)
+        passed = not faults
+        print(f"mu = {mu:5.1f} deg: {'passed' if passed else 'DID NOT PASS: ' + '; '.join(faults)}; "
+              f"sim {res.sim_time:.2f} s, "
               f"wall {res.wall_time:.2f} s, real-time factor {rtf:.1f}x (target {SPEED_TARGET:g}x: "
               f"{'ok' if rtf >= SPEED_TARGET else 'MISSED'}; physics {settings.physics_rate_hz:g} Hz, "
               f"{settings.solver_iterations} iterations, control {control:g} Hz)")

@@ -52,6 +52,18 @@ DIFFERENTIAL_PARAMS = REPO / "config" / "params" / "differential.yaml"
 COL_T, COL_S, COL_OFFSET, COL_SECTION = 0, 1, 2, 3
 COL_SPEEDS = slice(4, 7)
 COL_MU = 7                                     # rad, orientation measured from the body pose
+# what traversal_faults calls wedging or falling (the shipped runs: body speed 0.93-1.08 v over any 0.5 s, every
+# track at 0.52 v or faster, 1.5 mm of slide-back at the start, traversal within 4 % of D_R / v)
+FAULT_WINDOW = 0.5         # s of sim time: speeds are judged as means over this (a one-step contact glitch is none)
+MAX_AHEAD = 1.25           # x V_MEAN: a body faster than this is falling down the pipe
+MAX_SLIDE_BACK = 0.02      # m
+MAX_OFFSET = 0.03          # m, body centre from the centreline
+MAX_SLOW = 1.15            # traversal time / (D_R / v): slower than this is wedging
+
+__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
+           "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
+           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "roller_offsets",
+           "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
 
 
 def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:
@@ -170,6 +182,44 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
                               finished, stopped)
 
 
+def traversal_faults(result: PaperRunResult, network: PipeNetwork, half_length: float) -> list[str]:
+    """What went wrong on the way, as sentences (none: the robot passed without wedging or falling): stuck or too
+    slow (wedging), slid back, left the centreline, the body ran ahead of its tracks (falling) or a track ran
+    backwards (the open differential's one-output failure), speeds as means over FAULT_WINDOW s."""
+    rows = result.rows
+    t, s = rows[:, COL_T], rows[:, COL_S]
+    faults = []
+    if not (result.finished or result.stopped):
+        faults.append(f"stuck at s = {s[-1]:.3f} m after {t[-1]:.1f} s")
+    elif result.finished:
+        limit = MAX_SLOW * (network.length - half_length) / V_MEAN
+        if t[-1] > limit:
+            faults.append(f"took {t[-1]:.1f} s, more than {MAX_SLOW:g} x D_R / v = {limit:.1f} s (wedging)")
+    back = np.maximum.accumulate(s) - s
+    if back.max() > MAX_SLIDE_BACK:
+        k = int(back.argmax())
+        faults.append(f"slid back {back[k] * 1e3:.0f} mm by t = {t[k]:.1f} s")
+    offset = rows[:, COL_OFFSET]
+    if offset.max() > MAX_OFFSET:
+        k = int(offset.argmax())
+        faults.append(f"the body centre left the centreline by {offset[k] * 1e3:.0f} mm at t = {t[k]:.1f} s")
+    n = int(np.searchsorted(t, t[0] + FAULT_WINDOW))
+    if 0 < n < len(t):
+        body = (s[n:] - s[:-n]) / (t[n:] - t[:-n]) / V_MEAN
+        if body.max() > MAX_AHEAD:
+            k = int(body.argmax())
+            faults.append(f"fell: the body ran at {body[k]:.2f} v over {FAULT_WINDOW:g} s from t = {t[k]:.1f} s "
+                          f"(s = {s[k]:.3f} m)")
+        cum = np.vstack((np.zeros(3), np.cumsum(result.track_speeds, axis=0)))
+        track = (cum[n:] - cum[:-n]) / n / V_MEAN     # row k: the mean over control steps k .. k + n - 1
+        for i, letter in enumerate("ABC"):
+            if track[:, i].min() < 0.0:
+                k = int(track[:, i].argmin())
+                faults.append(f"track {letter} ran backwards: {track[k, i]:.2f} v over {FAULT_WINDOW:g} s from "
+                              f"t = {t[k]:.1f} s (s = {s[k]:.3f} m)")
+    return faults
+
+
 def body_heading_error(world: SimWorld) -> tuple[float, float]:
     """rad, the body's x axis off the centreline tangent at its arc length: the components along the local
     frame's n and b (in a bend curving toward n, a negative n component is a heading lagging behind the bend)."""
@@ -197,12 +247,6 @@ def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
     if sec.kind != "bend":
         return np.zeros(3)
     return roller_heading(sec.radius, world.network.inner_radius, mu, x, sec.plane)
-
-
-__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
-           "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
-           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "roller_offsets",
-           "section_mu", "steady_section_speeds", "theoretical_track_speeds"]
 
 
 def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False,

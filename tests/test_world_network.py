@@ -11,7 +11,7 @@ import yaml
 from conftest import REPO
 
 sys.path.insert(0, str(REPO / "bench"))
-from paper_run import COL_OFFSET, COL_S, COL_T, V_MEAN, kim_errors, paper_network, paper_robot, paper_run
+from paper_run import kim_errors, paper_network, paper_robot, paper_run, traversal_faults
 
 pytestmark = pytest.mark.slow
 ROBOT = paper_robot()
@@ -29,15 +29,11 @@ def _run(mu_deg: float):
 
 @pytest.mark.parametrize("mu_deg", [15.0 * k for k in range(24)])
 def test_passes_the_whole_network(mu_deg):
-    net = paper_network()
+    # without wedging (stuck, or slower than 1.15 x the paper's 56 s), sliding back, or falling (the body running
+    # ahead of its tracks, or a track running backwards: see paper_run.traversal_faults)
     res = _run(mu_deg)
-    rows = res.rows
-    assert res.finished, f"stuck at s = {rows[-1, COL_S]:.3f} m after {rows[-1, COL_T]:.1f} s"
-    assert rows[:, COL_OFFSET].max() < 0.03                   # never fell off the centreline
-    s = rows[:, COL_S]
-    assert np.all(np.maximum.accumulate(s) - s < 0.02)        # never slid back more than 20 mm
-    # about the paper's 56 s (D_R / v) without wedging
-    assert rows[-1, COL_T] < 1.15 * (net.length - ROBOT.body.length / 2) / V_MEAN
+    assert res.finished
+    assert traversal_faults(res, paper_network(), ROBOT.body.length / 2) == []
 
 
 # The run is chaotic: an insertion 1e-4 deg off moves a bend's mean track speed by up to half a percent (s.d. of
