@@ -142,10 +142,10 @@ def print_ensembles(ensembles: dict[float, list], network, half: float, spread: 
           "at the commanded mu as mean +- s.d. (worst member), and the mean at the measured mu")
     ok_all = True
     for mu, members in ensembles.items():
-        if not all(r.finished or r.stopped for r in members):
-            print(f"  mu = {mu:5.1f} deg: {sum(not (r.finished or r.stopped) for r in members)} of {n} runs did "
-                  "NOT PASS the network")
-            ok_all = False
+        failed = {k: faults for k, r in enumerate(members) if (faults := traversal_faults(r, network, half))}
+        for k, faults in failed.items():
+            print(f"  mu = {mu:5.1f} deg, member {k}: DID NOT PASS: {'; '.join(faults)}")
+        ok_all &= not failed
         fixed = [kim_errors(r, network, half) for r in members]
         measured = [kim_errors(r, network, half, measured=True) for r in members]
         for j, (idx, kind, *_rest) in enumerate(fixed[0]):

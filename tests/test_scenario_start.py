@@ -91,13 +91,12 @@ def test_a_stall_is_told_from_the_progress_samples_themselves(tmp_path, node_env
     t = float(re.search(r"\(t = ([0-9.]+) s\)", str(failed.value)).group(1))
     assert 13.5 < t < 15.0, failed.value
     # the runner paused the sim and let the recorder settle before stopping it: the bag holds every step up to the
-    # verdict, and the analysis ends there (the runner reports the last sample it had seen, the analysis the first
-    # stalled one)
+    # verdict, and the analysis ends there: both at the first stalled sample
     from mpc3_monitor.analysis import AnalysisOptions, analyze_bag
 
     result = analyze_bag(tmp_path / "bag", AnalysisOptions(figures=False))
     assert any("the robot stalled" in w for w in result.warnings)
-    assert t - 0.5 <= result.data.t[-1] <= t + 0.005      # the message rounds t to 10 ms
+    assert abs(result.data.t[-1] - t) <= 0.005            # the message rounds t to 10 ms
 
 
 def test_the_recording_has_settled_once_two_reports_agree():

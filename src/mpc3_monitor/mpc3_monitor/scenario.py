@@ -131,6 +131,7 @@ class _Watcher:
         # depend on how often this process gets the CPU
         every = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         self.stall = stall
+        self.stalled_at: tuple[float, float, int] | None = None   # (t, s, section) of the first stalled sample
         self._commanded = commanded
         self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, every)
         self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
@@ -154,6 +155,8 @@ class _Watcher:
             t = float(msg.data[4])        # the step's sim time
             self.sim_time = t
             self.stall.update(t, float(msg.data[0]), self._commanded(t))
+            if self.stall.stalled and self.stalled_at is None:
+                self.stalled_at = (t, float(msg.data[0]), int(msg.data[1]))   # the sample that decided it
 
     def _on_finished(self, msg) -> None:
         self.callbacks += 1
@@ -336,9 +339,9 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             if t >= scenario.stop.max_sim_time:
                 stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"
                 break
-            if watcher.stall.stalled:
-                stall_t, stall_s = watcher.stall.last       # the sample that decided it, not the latest one
-                failure = (f"robot stalled: s = {stall_s:.3f} m (section {section}) did not advance "
+            if watcher.stalled_at is not None:
+                stall_t, stall_s, stall_section = watcher.stalled_at   # not the latest sample's
+                failure = (f"robot stalled: s = {stall_s:.3f} m (section {stall_section}) did not advance "
                            f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
                            f"(t = {stall_t:.2f} s)")
                 break
