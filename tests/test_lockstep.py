@@ -174,3 +174,28 @@ def test_round_trip_stats_percentiles_in_microseconds():
     assert stats.percentile_us(50) == pytest.approx(50.5)
     assert stats.percentile_us(99) == pytest.approx(99.01)
     assert stats.summary() == "lockstep round trip: median 50 us, p99 99 us over 100 steps"
+
+
+def test_stepping_wall_leaves_the_paused_spans_out():
+    from mpc3_sim.lockstep import SteppingWall
+
+    now = [100.0]
+    wall = SteppingWall(now=lambda: now[0])
+    assert not wall.started and wall.seconds() == 0.0
+    wall.pause()                      # before the start: nothing to leave out
+    wall.start()
+    now[0] = 110.0
+    wall.pause()
+    now[0] = 112.0
+    assert wall.seconds() == 10.0     # paused now: the span so far is left out
+    wall.pause()                      # a pause sent again changes nothing
+    now[0] = 113.0
+    wall.resume()
+    now[0] = 120.0
+    wall.resume()                     # so does a resume sent again
+    assert wall.seconds() == 17.0
+    wall.start(paused=True)           # a reset while paused counts from the next resume
+    now[0] = 125.0
+    wall.resume()
+    now[0] = 126.0
+    assert wall.seconds() == 1.0

@@ -7,6 +7,7 @@
 - Decimator: publish a lower-rate topic on its ticks of sim time.
 - RateLimiter: at most one log line per period (wall clock), counting what it suppressed.
 - RealtimePacer: wall-clock deadlines for sim time at a real-time factor, and the factor achieved.
+- SteppingWall: wall time spent stepping, paused spans left out.
 """
 
 from __future__ import annotations
@@ -249,6 +250,43 @@ class FactorMeter:
     def restart(self, sim_time: float) -> None:
         self._wall = self.now()
         self._sim = sim_time
+
+
+class SteppingWall:
+    """Wall time since `start()` with the paused spans left out: the wall the sim spent stepping (its sim time
+    over this is the real-time factor of the run, not of the wait for the recorder at the end)."""
+
+    def __init__(self, now: Callable[[], float] = time.monotonic) -> None:
+        self.now = now
+        self._started: float | None = None
+        self._paused_since: float | None = None
+        self._paused = 0.0
+
+    @property
+    def started(self) -> bool:
+        return self._started is not None
+
+    def start(self, paused: bool = False) -> None:
+        self._started = self.now()
+        self._paused_since = self._started if paused else None
+        self._paused = 0.0
+
+    def pause(self) -> None:
+        if self._started is not None and self._paused_since is None:
+            self._paused_since = self.now()
+
+    def resume(self) -> None:
+        if self._paused_since is not None:
+            self._paused += self.now() - self._paused_since
+            self._paused_since = None
+
+    def seconds(self) -> float:
+        """s of wall time stepping so far; 0 before start()."""
+        if self._started is None:
+            return 0.0
+        now = self.now()
+        held = self._paused + (now - self._paused_since if self._paused_since is not None else 0.0)
+        return now - self._started - held
 
 
 class RoundTripStats:

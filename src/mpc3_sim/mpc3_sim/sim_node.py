@@ -40,6 +40,7 @@ from .lockstep import (
     ReplyInbox,
     RoundTripStats,
     SimClock,
+    SteppingWall,
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
@@ -107,7 +108,7 @@ class SimNode(Node):
         self.published_ns: int | None = None  # stamp of the state published and awaiting its step
         self.inbox = ReplyInbox()
         self.round_trips = RoundTripStats()
-        self.armed_at: float | None = None
+        self.stepping = SteppingWall()           # wall time stepping since the differential matched, pauses out
         self.joints_published_at = 0.0
         self.latest = LatestTorques()
         self.pacer = RealtimePacer(self.params.real_time_factor)
@@ -213,6 +214,8 @@ class SimNode(Node):
         self.marker_tick.restart()
         self.pacer.set_factor(self.params.real_time_factor)
         self.meter.restart(0.0)
+        if self.stepping.started:   # the closing "stepped ..." line counts from sim time 0 again
+            self.stepping.start(paused=self.paused)
         if self.finished:
             self.pub_finished.publish(Bool(data=False))
         self.finished = False
@@ -224,6 +227,7 @@ class SimNode(Node):
     def _on_pause(self, request, response):
         was = self.paused
         self.paused = True
+        self.stepping.pause()
         response.success = True
         response.message = f"{'already ' if was else ''}paused at t = {self._sim_time():.6f} s"
         return response
@@ -232,6 +236,7 @@ class SimNode(Node):
         was = self.paused
         if was:    # a resume sent again to a running sim (service_call's resend) leaves its clocks alone
             self.paused = False
+            self.stepping.resume()
             self.wait_started = time.monotonic()
             self.pacer.set_factor(self.params.real_time_factor)
         response.success = True
@@ -371,7 +376,7 @@ class SimNode(Node):
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
             self.armed = True
-            self.armed_at = time.monotonic()
+            self.stepping.start()
             self.get_logger().info("torque publisher matched: stepping in lockstep")
         return self.armed
 
@@ -422,10 +427,11 @@ class SimNode(Node):
     def close(self) -> None:
         if len(self.round_trips):
             self.get_logger().info(self.round_trips.summary())
-        if self.armed_at is not None:
-            wall = time.monotonic() - self.armed_at
+        if self.stepping.started:
+            wall = self.stepping.seconds()
             self.get_logger().info(f"stepped {self._sim_time():.3f} s of sim time in {wall:.3f} s of wall time "
-                                   f"since the differential matched ({self._sim_time() / wall:.2f}x real time)")
+                                   f"since the differential matched, paused spans left out "
+                                   f"({self._sim_time() / wall:.2f}x real time)")
         self.executor_.remove_node(self)
         self.executor_.shutdown(timeout_sec=1.0)
         self.world.close()
