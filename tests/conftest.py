@@ -25,7 +25,14 @@ for _pkg in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"):
     sys.path.insert(0, str(REPO / "src" / _pkg))
 sys.path.insert(0, str(REPO / "tests"))
 
+from mpc3_monitor.discovery_profile import PROFILES_VAR, quick_discovery_profile  # noqa: E402
 from mpc3_monitor.ros2run import workspace_env  # noqa: E402
+
+# This process's own participants (the tests' observer nodes, an in-process scenario runner) announce themselves
+# every 0.5 s, as the runner's do; set before any rclpy context, since Fast DDS reads the profile once. The node
+# processes get Fast DDS's defaults (node_env), as under `ros2 run`.
+OUR_PROFILE = str(quick_discovery_profile())
+os.environ.setdefault(PROFILES_VAR, OUR_PROFILE)
 
 _domain_counter = itertools.count()
 
@@ -93,6 +100,8 @@ def node_env(workspace, ros_domain) -> dict[str, str]:
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     env.pop("ROS_LOCALHOST_ONLY", None)
+    if env.get(PROFILES_VAR) == OUR_PROFILE:
+        del env[PROFILES_VAR]
     return env
 
 

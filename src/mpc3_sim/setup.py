@@ -10,9 +10,10 @@ CONFIG = os.path.relpath(os.path.join(HERE, "..", "..", "config"), HERE)
 
 
 def config_data_files():
-    """Mirror config/ (robot, networks, scenarios, params) into share/mpc3_sim/config."""
+    """Mirror config/ (robot, networks, scenarios, params, the DDS profile) into share/mpc3_sim/config."""
     entries = {}
-    for path in sorted(glob(os.path.join(CONFIG, "**", "*.yaml"), recursive=True)):
+    paths = [p for ext in ("yaml", "xml") for p in glob(os.path.join(CONFIG, "**", f"*.{ext}"), recursive=True)]
+    for path in sorted(paths):
         sub = os.path.relpath(os.path.dirname(path), CONFIG)
         target = os.path.normpath(os.path.join("share", PACKAGE, "config", sub))
         entries.setdefault(target, []).append(path)

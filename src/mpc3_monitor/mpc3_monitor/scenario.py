@@ -21,6 +21,7 @@ from pathlib import Path
 from mpc3_sim.config import ConfigError, config_dir, resolve_config_path
 from mpc3_sim.config.scenario import ScenarioConfig, load_scenario, profile_speed
 
+from .discovery_profile import quick_discovery
 from .health import StallWatch
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
 from .service_call import ServiceCallError, call_service
@@ -300,9 +301,10 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     network = PipeNetwork.from_config(load_network(resolve_config_path(scenario.network)))
     context = rclpy.Context()
     domain = int(env.get("ROS_DOMAIN_ID", "0"))
-    rclpy.init(context=context, domain_id=domain, args=[])
-    watcher = _Watcher(context, StallWatch(scenario.stop.stall_distance, scenario.stop.stall_time),
-                       commanded=lambda t: profile_speed(scenario.motor, t) != 0.0)
+    with quick_discovery():         # this process's participant only: the nodes get `env`
+        rclpy.init(context=context, domain_id=domain, args=[])
+        watcher = _Watcher(context, StallWatch(scenario.stop.stall_distance, scenario.stop.stall_time),
+                           commanded=lambda t: profile_speed(scenario.motor, t) != 0.0)
     procs: dict[str, object] = {}
     logs = {name: log_dir / f"{name}.log" for name in commands}
     wall_start = time.monotonic()
