@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--spread", type=float, default=1e-4, help="deg between the ensemble's insertion orientations")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                     help="change config/robot.yaml for this run: a dotted key under robot and a YAML value, e.g. "
-                         "module.track.middle_lateral_friction_ratio=1.0 or module.track.roller_yaw=null; repeatable")
+                         "module.track.cornering.max_ratio=0.45 or module.track.roller_yaw=null; repeatable")
     ap.add_argument("--gravity", type=float, default=WorldSettings.gravity, help="m/s^2 (0: the bends' geometry alone)")
     args = ap.parse_args(argv)
     network = paper_network()

@@ -36,11 +36,16 @@ robot:
       sprocket_mass: 0.01
       sprocket_inertia: 1.0e-3
       friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
-      # Friction across the track (along the roller axle) = 0.3 x along: 1.0 and 0.6 let the robot roll about
-      # its axis in the bends (docs/sim_physics.md); the rigid row (roller_yaw: null) needed 0.1.
-      lateral_friction_ratio: 0.3
-      # Optional middle_lateral_friction_ratio: the middle roller's own ratio (default: the one above). 1.0 there
-      # holds the elbows but not the roll (docs/sim_physics.md, "The middle roller's grip").
+      # Friction across the track (along the roller axle): a rubber track's cornering force, C_alpha x slip
+      # angle up to its grip (mpc3_sim/cornering.py, docs/sim_physics.md "Cornering friction"). A fixed ratio
+      # instead (cornering: null, lateral_friction_ratio: 0.3, optional middle_lateral_friction_ratio) lets the
+      # robot roll about its axis in the bends.
+      cornering:
+        stiffness: 12.0      # 1/rad: C_alpha = 12 x friction x N, i.e. 0.19 N per N of load and degree
+        max_ratio: 0.6       # grip across at full slip (2.9 deg and more), over the grip along the track
+        min_ratio: 0.02      # what a roller rolling straight resists a sideways creep with
+        time_constant: 0.02  # s: the limit follows the slip angle over about 5 physics steps
+        min_speed: 0.01      # m/s: below it the slip angle is taken against this speed (start, stall)
       # Caster rollers: a real track bends sideways (lateral link play / belt bending) to follow the curved path
       # the wall turns under it in a bend (front and rear rollers up to +-11 deg in the paper's bends). The front
       # and rear rollers yaw about the radial axis, coupled front = -rear; the middle one sits at the tilt pivot.

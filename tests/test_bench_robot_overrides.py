@@ -20,18 +20,24 @@ def test_an_override_to_the_shipped_value_is_the_shipped_robot():
 
 def test_overrides_change_only_their_keys():
     shipped = paper_robot()
-    robot = paper_robot(["module.track.middle_lateral_friction_ratio=1.0", "module.track.roller_yaw=null",
+    robot = paper_robot(["module.track.cornering.max_ratio=0.45", "module.track.roller_yaw=null",
                          "module.spring.stiffness=5600"])
-    assert robot.module.track.middle_lateral_friction_ratio == 1.0
+    assert robot.module.track.cornering.max_ratio == 0.45
     assert robot.module.track.roller_yaw is None
     assert robot.module.spring.stiffness == 5600.0
-    assert robot.module.track.lateral_friction_ratio == shipped.module.track.lateral_friction_ratio
+    assert robot.module.track.cornering.stiffness == shipped.module.track.cornering.stiffness
     assert robot.body == shipped.body
+
+
+def test_the_fixed_ratio_model_is_one_override_away():
+    robot = paper_robot(["module.track.cornering=null", "module.track.lateral_friction_ratio=0.3"])
+    assert robot.module.track.cornering is None
+    assert robot.module.track.lateral_friction_ratios() == [0.3, 0.3, 0.3]
 
 
 @pytest.mark.parametrize(("override", "key"), [
     ("module.track.colour=red", "robot.module.track.colour"),
-    ("module.track.lateral_friction_ratio=2", "robot.module.track.lateral_friction_ratio"),
+    ("module.track.cornering.max_ratio=2", "robot.module.track.cornering.max_ratio"),
 ])
 def test_a_bad_override_names_the_key(override, key):
     with pytest.raises(ConfigError) as info:

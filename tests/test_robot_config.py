@@ -55,13 +55,23 @@ def _write(tmp_path, mutate):
     (lambda d: d["module"]["track"].update(roller_count=1), "robot.module.track.roller_count", "greater than"),
     (lambda d: d["body"].update(colour="red"), "robot.body.colour", "unknown key"),
     (lambda d: d["module"].pop("spring"), "robot.module.spring", "missing key"),
-    (lambda d: d["module"]["track"].update(lateral_friction_ratio=1.5), "robot.module.track.lateral_friction_ratio",
-     "less than or equal to 1"),
+    (lambda d: d["module"]["track"].update(cornering=None, lateral_friction_ratio=1.5),
+     "robot.module.track.lateral_friction_ratio", "less than or equal to 1"),
     (lambda d: d["module"].update(extended_contact_radius=0.09), "robot", "do not fit"),
-    (lambda d: d["module"]["track"].update(middle_lateral_friction_ratio=0.0),
+    (lambda d: d["module"]["track"].update(cornering=None, lateral_friction_ratio=0.3,
+                                           middle_lateral_friction_ratio=0.0),
      "robot.module.track.middle_lateral_friction_ratio", "greater than 0"),
-    (lambda d: d["module"]["track"].update(roller_count=4, roller_spacing=0.08, middle_lateral_friction_ratio=1.0),
+    (lambda d: d["module"]["track"].update(roller_count=4, roller_spacing=0.08, middle_lateral_friction_ratio=1.0,
+                                           cornering=None, lateral_friction_ratio=0.3),
      "robot.module.track", "no middle roller"),
+    (lambda d: d["module"]["track"].update(lateral_friction_ratio=0.3), "robot.module.track", "not both"),
+    (lambda d: d["module"]["track"].update(cornering=None), "robot.module.track", "or neither"),
+    (lambda d: d["module"]["track"]["cornering"].update(min_ratio=0.7), "robot.module.track.cornering",
+     "must not exceed max_ratio"),
+    (lambda d: d["module"]["track"]["cornering"].update(stiffness=0.0), "robot.module.track.cornering.stiffness",
+     "greater than 0"),
+    (lambda d: d["module"]["track"].update(middle_lateral_friction_ratio=0.5), "robot.module.track",
+     "only without cornering"),
     (lambda d: d["module"]["track"]["roller_yaw"].update(limit_deg=60.0), "robot.module.track.roller_yaw.limit_deg",
      "less than or equal to 45"),
 ])
@@ -73,10 +83,17 @@ def test_bad_values_name_the_key_and_the_reason(tmp_path, mutate, key, reason):
     assert str(info.value).startswith(f"{tmp_path / 'robot.yaml'}: {key}: ")
 
 
-def test_the_middle_roller_may_have_its_own_lateral_friction(tmp_path):
-    shipped = load_robot(ROBOT).module.track
-    assert shipped.middle_lateral_friction_ratio is None
-    assert shipped.lateral_friction_ratios() == [shipped.lateral_friction_ratio] * shipped.roller_count
-    track = load_robot(_write(tmp_path, lambda d: d["module"]["track"].update(
-        middle_lateral_friction_ratio=1.0))).module.track
-    assert track.lateral_friction_ratios() == [shipped.lateral_friction_ratio, 1.0, shipped.lateral_friction_ratio]
+def test_the_shipped_track_grips_sideways_by_its_slip_angle():
+    track = load_robot(ROBOT).module.track
+    assert track.cornering is not None and track.lateral_friction_ratio is None
+    assert track.lateral_friction_ratios() == [track.cornering.min_ratio] * track.roller_count   # at insertion
+
+
+def test_without_cornering_the_middle_roller_may_have_its_own_fixed_ratio(tmp_path):
+    def fixed(d, middle=None):
+        d["module"]["track"].update(cornering=None, lateral_friction_ratio=0.3)
+        if middle is not None:
+            d["module"]["track"]["middle_lateral_friction_ratio"] = middle
+    assert load_robot(_write(tmp_path, fixed)).module.track.lateral_friction_ratios() == [0.3, 0.3, 0.3]
+    track = load_robot(_write(tmp_path, lambda d: fixed(d, 1.0))).module.track
+    assert track.lateral_friction_ratios() == [0.3, 1.0, 0.3]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import signal
 from pathlib import Path
 
@@ -186,7 +185,10 @@ def test_torque_on_track_a_turns_track_a_only(node_env, tmp_path, rclpy_context)
     va, vb, vc = (joint(joints[10], t, "velocity") for t in TRACKS)
     assert va > 5.0 and abs(vb) < va / 3 and abs(vc) < va / 3, (va, vb, vc)
     first = [joint(m, "track_a", "velocity") for m in joints[:11]]
-    assert all(b > a for a, b in itertools.pairwise(first[1:])), first    # A keeps accelerating
+    # A keeps accelerating. 2 N m spins it in place, and a spinning track's drive joint jumps by 20-35 rad/s for a
+    # single step now and then (with either model of the grip across, docs/sim_physics.md): judged on the median
+    steps = np.diff(first[1:])
+    assert np.median(steps) > 0.0 and first[10] > first[1], [round(x, 3) for x in first]
     assert [joint(joints[10], t, "effort") for t in TRACKS] == [2.0, 0.0, 0.0]
 
 

@@ -112,8 +112,9 @@ def test_vertical_climb_track_speeds_and_traction(paper):
         servo.drive(w, 2.0, each=sample)
         mean = np.mean(speeds, axis=0)
         assert mean == pytest.approx([V_TRACK] * 3, rel=0.01)
-        # the contact patches move with the tracks (means: a single step's ground speed is +-5 mm/s noisy)
-        assert np.mean(ground, axis=0) == pytest.approx(mean, rel=0.01)
+        # the contact patches move with the tracks (means: a single step's ground speed is +-5 mm/s noisy); with
+        # the grip across following the slip angle (cornering) a climbing track creeps back 0.2-0.3 mm/s
+        assert np.mean(ground, axis=0) == pytest.approx(mean, rel=0.015)
         pr = w.progress()
         assert pr.s == pytest.approx(0.1 + 4.0 * V_TRACK, abs=0.01)
         assert pr.offset < 1e-3
@@ -212,3 +213,39 @@ def test_sim_parameter_defaults_are_the_world_defaults():
 
     assert WorldSettings(**world_settings_values({})) == WorldSettings()
     assert WorldSettings(**world_settings_values({"solver_iterations": 7})).solver_iterations == 7
+
+
+def test_the_grip_across_each_roller_follows_its_slip_angle(paper):
+    law = ROBOT.module.track.cornering
+    with SimWorld(ROBOT, paper, 0.0) as w:
+        assert np.all(w.lateral_friction_ratios() == law.min_ratio)
+        servo = MeanAngleServo()
+        servo.drive(w, 1.0)
+        rolling = w.lateral_friction_ratios()
+        assert rolling.shape == (3, ROBOT.module.track.roller_count)
+        # rolling straight up the pipe: little grip across (Bullet's contacts jitter sideways by tenths of a mm/s,
+        # which keeps the rollers at 0.03-0.15)
+        assert rolling.mean() < 0.2 * law.max_ratio
+        assert rolling.max() < 0.4 * law.max_ratio
+        # the body shoved sideways at 20 mm/s, along track A's axles (the binormal at mu = 0): A's rollers slide,
+        # their slip angle calls for full grip, and within two physics steps the grip has stopped the slide
+        sideways = 0.02 * paper.frame_at(w.progress().s).binormal
+        pybullet.resetBaseVelocity(w._robot, sideways.tolist(), [0.0, 0.0, 0.0], physicsClientId=w._client)
+        servo.drive(w, 1.0 / 240.0)
+        assert abs(w.contacts()[0].slip_velocity_across) > 0.003
+        servo.drive(w, 1.0 / 240.0)
+        assert np.all(w.lateral_friction_ratios()[0] > 0.3 * law.max_ratio)
+        servo.drive(w, 1.0 / 240.0)
+        assert abs(w.contacts()[0].slip_velocity_across) < 1e-3
+        # and, rolling on straight, the grip across relaxes again
+        servo.drive(w, 0.2)
+        assert w.lateral_friction_ratios()[0].max() < 0.25 * law.max_ratio
+        assert np.all(w.lateral_friction_ratios() <= law.max_ratio)
+
+
+def test_without_cornering_the_ratio_stays_fixed(paper):
+    track = ROBOT.module.track.model_copy(update={"cornering": None, "lateral_friction_ratio": 0.3})
+    robot = ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
+    with SimWorld(robot, paper, 0.0) as w:
+        MeanAngleServo().drive(w, 0.5)
+        assert np.all(w.lateral_friction_ratios() == 0.3)

@@ -53,12 +53,10 @@ def _ensemble_speeds(mu_deg: float, measured: bool) -> list[tuple[int, str, np.n
 
 @pytest.mark.parametrize("mu_deg", [
     0.0,
-    pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 30 -> 35.5 deg by the U-bend (mu = 30 is not mirror-symmetric): U-bend A +2.4 %,"
-               " B +1.6 %, C -3.9 % off Kim at the commanded mu (elbow within 1.3 %), see docs/sim_physics.md")),
+    30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="the robot rolls 60 -> 65 deg by the U-bend: A +3.4 %, C -3.3 % off Kim at the commanded mu; the"
-               " elbow's A/C split -2.4 / +1.1 / +0.9 %, see docs/sim_physics.md")),
+        reason="the elbow's A/C split: A -3.0 / B +1.2 / C +1.4 % off Kim (five-run ensemble; -0.3 / +0.2 / +0.1 % with"
+               " gravity off), the U-bend within 1 %, see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=False):
@@ -68,10 +66,11 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
 
 @pytest.mark.parametrize("mu_deg", [
     0.0,
-    30.0,
+    pytest.param(30.0, marks=pytest.mark.xfail(
+        reason="elbow: the body turns 0.9 deg about the axis (30 -> 30.9 deg) while its tracks keep near the speeds of"
+               " the commanded mu (C +1.4 % there, +1.9 % at the body's measured mu), see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the body heading breaks the mirror symmetry, A -2.6 % at the measured mu (C +1.0 %), see"
-               " docs/sim_physics.md")),
+        reason="elbow: the A/C split, A -3.1 % at the measured mu (C +1.3 %), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=True):

@@ -18,12 +18,14 @@ import pybullet as p
 
 from . import contacts as contact_math
 from .config.robot import RobotConfig
+from .cornering import cornering_ratio, follow, roller_slip, slip_angle
 from .geometry import PipeNetwork
 from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, robot_urdf, roller_offsets, yawed_rollers
 
 SEATING_SEARCH = 0.002   # m, how far from a roller _seat_modules looks for the wall
+RATIO_RESOLUTION = 0.01  # a roller's friction ratio across is sent to Bullet when it moved by more than 1 %
 
 
 @dataclass(frozen=True)
@@ -251,6 +253,10 @@ class SimWorld:
                 # axle = link z: friction across the track scaled by the lateral ratio (sideways compliance)
                 p.changeDynamics(rid, j, lateralFriction=t.friction, rollingFriction=0.0, spinningFriction=0.0,
                                  anisotropicFriction=[1.0, 1.0, ratio], physicsClientId=c)
+        self._corner_links = [j for row in self._rollers for j in row]
+        self._corner_ratio = [r for _ in self._rollers for r in t.lateral_friction_ratios()]
+        self._corner_applied = list(self._corner_ratio)   # what Bullet has: changed when it drifts farther
+        self._corner_index = {j: k for k, j in enumerate(self._corner_links)}
         s = self.robot.module.spring
         lim = self.robot.module.tilt_limit
         for j_slide, j_tilt in zip(self._slides, self._tilts, strict=True):
@@ -318,6 +324,63 @@ class SimWorld:
         p.setJointMotorControlArray(self._robot, self._torque_joints, p.TORQUE_CONTROL, forces=forces,
                                     physicsClientId=c)
 
+    def _apply_cornering(self) -> None:
+        """Set each roller's friction limit across the track from its slip angle (mpc3_sim.cornering) at its
+        contact (the normal-force-weighted mean of its points); a roller off the wall relaxes toward min_ratio.
+        Scalar code: it runs every physics step (about 30 contact points, nine rollers)."""
+        law = self.robot.module.track.cornering
+        if law is None:
+            return
+        c, rid = self._client, self._robot
+        index = self._corner_index
+        sums: dict[int, list[float]] = {}     # roller -> [N, N x point (3), N x normal (3)]
+        for pipe in self._pipe_ids:
+            for cp in p.getContactPoints(bodyA=rid, bodyB=pipe, physicsClientId=c):
+                f = cp[9]
+                if f <= 0.0:
+                    continue
+                k = index.get(cp[3])
+                if k is None:
+                    continue
+                pos, nrm = cp[5], cp[7]
+                acc = sums.get(k)
+                if acc is None:
+                    sums[k] = [f, f * pos[0], f * pos[1], f * pos[2], f * nrm[0], f * nrm[1], f * nrm[2]]
+                else:
+                    acc[0] += f
+                    acc[1] += f * pos[0]
+                    acc[2] += f * pos[1]
+                    acc[3] += f * pos[2]
+                    acc[4] += f * nrm[0]
+                    acc[5] += f * nrm[1]
+                    acc[6] += f * nrm[2]
+        targets = [law.min_ratio] * len(self._corner_links)
+        if sums:
+            on = sorted(sums)
+            states = p.getLinkStates(rid, [self._corner_links[k] for k in on], computeLinkVelocity=1,
+                                     physicsClientId=c)
+            for k, st in zip(on, states, strict=True):
+                acc = sums[k]
+                w = acc[0]
+                norm = math.sqrt(acc[4] * acc[4] + acc[5] * acc[5] + acc[6] * acc[6])
+                x, y, z, q = st[5]             # the roller's axle is its link z: the quaternion's third column
+                axle = (2.0 * (x * z + q * y), 2.0 * (y * z - q * x), 1.0 - 2.0 * (x * x + y * y))
+                across, forward = roller_slip(st[6], st[7], st[0], (acc[1] / w, acc[2] / w, acc[3] / w),
+                                              (acc[4] / norm, acc[5] / norm, acc[6] / norm), axle)
+                targets[k] = cornering_ratio(slip_angle(across, forward, law.min_speed), law)
+        ratios, applied = self._corner_ratio, self._corner_applied
+        dt = self.dt
+        for k, j in enumerate(self._corner_links):
+            r = ratios[k] = follow(ratios[k], targets[k], dt, law)
+            if abs(r - applied[k]) > RATIO_RESOLUTION * applied[k]:
+                applied[k] = r
+                p.changeDynamics(rid, j, anisotropicFriction=[1.0, 1.0, r], physicsClientId=c)
+
+    def lateral_friction_ratios(self) -> np.ndarray:
+        """(3, rollers): each roller's friction limit across the track over the one along it, rear to front, as
+        applied in the last physics step (fixed without cornering)."""
+        return np.array(self._corner_applied).reshape(3, -1)
+
     def step(self, track_torques: Sequence[float], substeps: int = 1) -> None:
         """Apply `track_torques` (N m on track_a..c, positive drives forward) for `substeps` physics steps."""
         tau = np.asarray(track_torques, dtype=float).reshape(-1)
@@ -329,6 +392,7 @@ class SimWorld:
         c = self._client
         for _ in range(int(substeps)):
             self._apply_springs()
+            self._apply_cornering()
             p.stepSimulation(physicsClientId=c)
             self.step_count += 1
             self.time = self.step_count * self.dt

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Annotated
 
 from pydantic import Field, model_validator
 
@@ -46,6 +47,27 @@ class RollerYawConfig(StrictModel):
         return math.radians(self.limit_deg)
 
 
+Ratio = Annotated[float, Field(gt=0.0, le=1.0, allow_inf_nan=False, strict=False)]
+
+
+class CorneringConfig(StrictModel):
+    """Friction across the track limited by the roller's slip angle alpha (a rubber track's cornering stiffness):
+    the limit across is friction x N x min(max_ratio, stiffness |alpha|), never below min_ratio, and follows
+    alpha with the lag `time_constant` (mpc3_sim.cornering)."""
+
+    stiffness: Positive          # 1/rad, across/along limit per rad of slip angle (C_alpha / (friction N))
+    max_ratio: Ratio             # the limit across at full slip, over the friction along the track
+    min_ratio: Ratio             # the limit across a roller that rolls straight
+    time_constant: Positive      # s, the lag of the limit behind the slip angle
+    min_speed: Positive          # m/s, slower rollers take their slip angle against this speed
+
+    @model_validator(mode="after")
+    def _ordered(self) -> CorneringConfig:
+        if self.min_ratio > self.max_ratio:
+            raise ValueError(f"min_ratio ({self.min_ratio}) must not exceed max_ratio ({self.max_ratio})")
+        return self
+
+
 class TrackConfig(StrictModel):
     """One track, simplified (as in the paper's Adams model) into a row of rollers turning together."""
 
@@ -58,22 +80,32 @@ class TrackConfig(StrictModel):
     sprocket_mass: Positive          # kg
     sprocket_inertia: Positive       # kg m^2 about its axle
     friction: Positive               # Coulomb coefficient of the track surface (combined with the wall's by product)
-    lateral_friction_ratio: float = Field(gt=0.0, le=1.0, allow_inf_nan=False, strict=False)
-    # ratio of friction across the track (along the roller axle) to friction along it
-    middle_lateral_friction_ratio: float | None = Field(default=None, gt=0.0, le=1.0, allow_inf_nan=False,
-                                                        strict=False)
-    # the same ratio for the middle roller of an odd row (at the tilt pivot) alone; None: lateral_friction_ratio
+    cornering: CorneringConfig | None = None
+    # the friction across the track follows each roller's slip angle; None: the fixed ratio below
+    lateral_friction_ratio: Ratio | None = None
+    # fixed ratio of friction across the track (along the roller axle) to friction along it (without cornering)
+    middle_lateral_friction_ratio: Ratio | None = None
+    # the same fixed ratio for the middle roller of an odd row (at the tilt pivot) alone; None: lateral_friction_ratio
     roller_yaw: RollerYawConfig | None = None     # None: rollers fixed in yaw (rigid row)
 
     @model_validator(mode="after")
-    def _middle_exists(self) -> TrackConfig:
-        if self.middle_lateral_friction_ratio is not None and self.roller_count % 2 == 0:
-            raise ValueError("middle_lateral_friction_ratio: an even row of rollers has no middle roller")
+    def _one_lateral_model(self) -> TrackConfig:
+        if (self.cornering is None) == (self.lateral_friction_ratio is None):
+            raise ValueError("give either cornering (the limit across follows the slip angle) or "
+                             "lateral_friction_ratio (a fixed one), not both or neither")
+        if self.middle_lateral_friction_ratio is not None:
+            if self.cornering is not None:
+                raise ValueError("middle_lateral_friction_ratio: a fixed ratio, only without cornering")
+            if self.roller_count % 2 == 0:
+                raise ValueError("middle_lateral_friction_ratio: an even row of rollers has no middle roller")
         return self
 
     def lateral_friction_ratios(self) -> list[float]:
-        """Across/along friction ratio of each roller, rear to front."""
-        ratios = [self.lateral_friction_ratio] * self.roller_count
+        """Across/along friction ratio of each roller, rear to front, at insertion (with cornering: min_ratio,
+        the ratio of a roller that rolls straight)."""
+        if self.cornering is not None:
+            return [self.cornering.min_ratio] * self.roller_count
+        ratios = [float(self.lateral_friction_ratio)] * self.roller_count   # type: ignore[arg-type]
         if self.middle_lateral_friction_ratio is not None:
             ratios[self.roller_count // 2] = self.middle_lateral_friction_ratio
         return ratios
