@@ -248,13 +248,14 @@ class SimWorld:
             # with the wall would only cost time (about 10 % of a physics step).
             for pipe in self._pipe_ids:
                 p.setCollisionFilterPair(rid, pipe, -1, -1, 0, physicsClientId=c)
+        insertion_ratios = t.lateral_friction_ratios()
         for row in self._rollers:
-            for j, ratio in zip(row, t.lateral_friction_ratios(), strict=True):
+            for j, ratio in zip(row, insertion_ratios, strict=True):
                 # axle = link z: friction across the track scaled by the lateral ratio (sideways compliance)
                 p.changeDynamics(rid, j, lateralFriction=t.friction, rollingFriction=0.0, spinningFriction=0.0,
                                  anisotropicFriction=[1.0, 1.0, ratio], physicsClientId=c)
         self._corner_links = [j for row in self._rollers for j in row]
-        self._corner_ratio = [r for _ in self._rollers for r in t.lateral_friction_ratios()]
+        self._corner_ratio = insertion_ratios * len(self._rollers)
         self._corner_applied = list(self._corner_ratio)   # what Bullet has: changed when it drifts farther
         self._corner_index = {j: k for k, j in enumerate(self._corner_links)}
         s = self.robot.module.spring
