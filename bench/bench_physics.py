@@ -31,6 +31,7 @@ from paper_run import (
     front_caster_needed,
     front_caster_yaws,
     kim_errors,
+    largest_turn,
     paper_network,
     paper_robot,
     paper_run,
@@ -42,6 +43,8 @@ from paper_run import (
 
 TOLERANCE = {"straight": 1.0, "bend": 1.5}   # %, the targets
 SPEED_TARGET = 8.0                            # x real time
+TURN_SPAN = 0.05     # m of travel over which a bend's out-of-plane heading change is judged
+TURN_FLAG = 0.02     # rad: a larger change within TURN_SPAN is a yaw transition, not heading noise (2-5 mrad)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -128,6 +131,13 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"  {'':18s}body heading off the tangent: n {d[0] * 1e3:+6.1f} b {d[1] * 1e3:+6.1f} mrad;"
                       f" front caster yaw A/B/C {yaw[0]:+5.1f} {yaw[1]:+5.1f} {yaw[2]:+5.1f} deg, rolling on the"
                       f" path needs {need[0]:+5.1f} {need[1]:+5.1f} {need[2]:+5.1f}")
+                turn = largest_turn(res.rows[:, COL_S], diag[:, 1], lo, hi, TURN_SPAN)
+                if turn is not None:
+                    change, at = turn
+                    verdict = ("a yaw transition inside the steady part" if abs(change) > TURN_FLAG
+                               else "steady")
+                    print(f"  {'':18s}out-of-plane heading (b): largest change {change * 1e3:+6.1f} mrad in "
+                          f"{TURN_SPAN * 1e3:.0f} mm, from s = {at:.3f} m ({verdict})")
     if args.ensemble > 1:
         all_ok &= print_ensembles(ensembles, network, robot.body.length / 2, args.spread)
     print("all targets met" if all_ok else "some targets MISSED")

@@ -62,8 +62,8 @@ MAX_SLOW = 1.15            # traversal time / (D_R / v): slower than this is wed
 
 __all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
            "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
-           "kim_errors", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run", "roller_offsets",
-           "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
+           "kim_errors", "largest_turn", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run",
+           "roller_offsets", "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
 
 
 def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:
@@ -270,6 +270,22 @@ def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float,
                                             rigid_row)
         out.append((idx, kind, meas, theo, 100.0 * (meas - theo) / theo))
     return out
+
+
+def largest_turn(s: np.ndarray, angle: np.ndarray, lo: float, hi: float, span: float = 0.05
+                 ) -> tuple[float, float] | None:
+    """(change, s at its start): the largest change of `angle` (rad, one sample per control step at arc lengths
+    `s`) over any `span` m of travel inside (lo, hi), signed; None with fewer than two samples there. A body
+    that turns by tens of mrad inside a bend's steady part is not steady there: the mu = 60 elbow's out-of-plane
+    yaw (docs/sim_physics.md, "The mu = 60 elbow: a soft yaw that snaps inside the bend")."""
+    sel = (s > lo) & (s < hi)
+    ss, aa = s[sel], angle[sel]
+    if len(ss) < 2:
+        return None
+    ends = np.clip(np.searchsorted(ss, ss + span, side="right") - 1, 0, len(ss) - 1)
+    change = aa[ends] - aa
+    k = int(np.argmax(np.abs(change)))
+    return float(change[k]), float(ss[k])
 
 
 def section_mu(result: PaperRunResult, lo: float, hi: float) -> float:

@@ -40,7 +40,6 @@ class WorldSettings:
     wall_diagonals: str = "checkerboard"   # quad split of the wall mesh (pipe_mesh.DIAGONALS)
     gear_max_force: float = 1000.0     # N m, strength of the roller gear constraints
     gear_erp: float = 0.2              # position correction of the gear constraints
-    contact_threshold: float = 1e-4    # m, contact points farther apart than this are speculative and ignored
     # m, contact points of the robot farther from the wall than this stay out of the solver (Bullet's
     # contactProcessingThreshold; its default, a huge value, solves every speculative point of the manifold)
     contact_processing_threshold: float = 3e-5
@@ -56,7 +55,6 @@ class WorldSettings:
             ("wall_ring_bend_deg", 0.1 <= self.wall_ring_bend_deg <= 30.0, "in [0.1, 30] deg"),
             ("gear_max_force", self.gear_max_force > 0.0, "> 0"),
             ("gear_erp", 0.0 <= self.gear_erp <= 1.0, "in [0, 1]"),
-            ("contact_threshold", self.contact_threshold >= 0.0, ">= 0"),
             ("contact_processing_threshold", 0.0 <= self.contact_processing_threshold <= 1.0, "in [0, 1] m"),
             ("wall_diagonals", self.wall_diagonals in DIAGONALS, f"one of {DIAGONALS}"),
         ]
