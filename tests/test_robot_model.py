@@ -22,16 +22,17 @@ def urdf():
 def test_joint_names_follow_the_contract():
     names = joint_names(ROBOT)
     assert names[:3] == ("track_a", "track_b", "track_c")
-    assert names[3:12] == tuple(f"track_{x}_roller_{k}" for x in "abc" for k in range(3))
-    assert names[12:18] == tuple(f"module_{x}_{j}" for x in "abc" for j in ("slide", "tilt"))
+    # the middle roller is the sprocket and turns on the drive joint: the rear and front rollers are geared to it
+    assert names[3:9] == tuple(f"track_{x}_roller_{k}" for x in "abc" for k in (0, 2))
+    assert names[9:15] == tuple(f"module_{x}_{j}" for x in "abc" for j in ("slide", "tilt"))
     # caster joints on the rollers off the tilt pivot (the middle roller runs on the module's own path)
-    assert names[18:] == tuple(f"track_{x}_roller_{k}_yaw" for x in "abc" for k in (0, 2))
+    assert names[15:] == tuple(f"track_{x}_roller_{k}_yaw" for x in "abc" for k in (0, 2))
 
 
 def test_without_casters_the_rollers_hang_on_the_frame():
     track = ROBOT.module.track.model_copy(update={"roller_yaw": None})
     rigid = ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
-    assert len(joint_names(rigid)) == 18
+    assert len(joint_names(rigid)) == 15
     root = ET.fromstring(robot_urdf(rigid).split("?>", 1)[1])
     parents = {j.get("name"): j.find("parent").get("link") for j in root.iter("joint")}
     assert parents["track_a_roller_0"] == "module_a_frame"
@@ -57,7 +58,10 @@ def test_urdf_has_every_joint_with_its_type(urdf):
             spin = joints[f"track_{x}_roller_{k}"]
             assert spin.find("parent").get("link") == f"track_{x}_roller_{k}_fork"
             assert pivot + float(spin.find("origin").get("xyz").split()[0]) == pytest.approx(x_roller)
-        assert joints[f"track_{x}_roller_1"].find("parent").get("link") == f"module_{x}_frame"
+        drive = joints[f"track_{x}"]   # carries the middle roller: the sprocket and that roller are one body
+        assert drive.find("parent").get("link") == f"module_{x}_frame"
+        assert drive.find("child").get("link") == f"track_{x}_roller_1_link"
+        assert [float(v) for v in drive.find("origin").get("xyz").split()] == [0.0, 0.0, 0.0]   # at the tilt pivot
 
 
 def test_modules_sit_120_degrees_apart_and_slide_toward_the_axis(urdf):
@@ -73,7 +77,23 @@ def test_modules_sit_120_degrees_apart_and_slide_toward_the_axis(urdf):
 def test_total_mass_and_roller_inertia(urdf):
     masses = {link.get("name"): float(link.find("inertial/mass").get("value")) for link in urdf.iter("link")}
     assert sum(masses.values()) == pytest.approx(2.2)
-    roller = next(link for link in urdf.iter("link") if link.get("name") == "track_a_roller_1_link")
-    assert float(roller.find("inertial/inertia").get("izz")) == pytest.approx(5e-4)
-    assert roller.find("collision/geometry/sphere") is not None
-    assert float(roller.find("collision/geometry/sphere").get("radius")) == pytest.approx(0.04)
+    links = {link.get("name"): link for link in urdf.iter("link")}
+    assert float(links["track_a_roller_0_link"].find("inertial/inertia").get("izz")) == pytest.approx(5e-4)
+    # the middle roller carries the sprocket: 5e-4 + 1e-3 kg m^2 and 40 + 10 g
+    assert float(links["track_a_roller_1_link"].find("inertial/inertia").get("izz")) == pytest.approx(1.5e-3)
+    assert float(links["track_a_roller_1_link"].find("inertial/mass").get("value")) == pytest.approx(0.06)
+    assert "track_a_sprocket" not in links
+    for k in range(3):
+        sphere = links[f"track_a_roller_{k}_link"].find("collision/geometry/sphere")
+        assert sphere is not None
+        assert float(sphere.get("radius")) == pytest.approx(0.04)
+
+
+def test_an_even_row_keeps_a_sprocket_geared_to_every_roller():
+    track = ROBOT.module.track.model_copy(update={"roller_count": 2, "roller_yaw": None})
+    even = ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
+    names = joint_names(even)
+    assert names[3:9] == tuple(f"track_{x}_roller_{k}" for x in "abc" for k in (0, 1))
+    root = ET.fromstring(robot_urdf(even).split("?>", 1)[1])
+    children = {j.get("name"): j.find("child").get("link") for j in root.iter("joint")}
+    assert children["track_a"] == "track_a_sprocket"

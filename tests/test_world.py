@@ -10,6 +10,7 @@ import pytest
 from conftest import REPO
 from mpc3_sim.config import load_network, load_robot
 from mpc3_sim.geometry import PipeNetwork
+from mpc3_sim.robot_model import geared_rollers
 from mpc3_sim.world import SimWorld, WorldSettings, body_wall_reach
 
 ROBOT = load_robot(REPO / "config" / "robot.yaml")
@@ -152,7 +153,7 @@ def test_rollers_stay_geared_through_their_casters_and_the_belt_couples_the_yaws
         for x in "abc":
             drive = names.index(f"track_{x}")
             assert mean[drive] == pytest.approx(TRACK_RATE, rel=0.2)
-            for k in range(3):
+            for k in geared_rollers(ROBOT):      # the middle roller turns on the drive joint itself
                 roller = names.index(f"track_{x}_roller_{k}")
                 assert mean[roller] == pytest.approx(mean[drive], rel=5e-3)   # as without casters
                 assert js.velocity[roller] == pytest.approx(js.velocity[drive], rel=0.03)
@@ -232,7 +233,8 @@ def test_the_grip_across_each_roller_follows_its_slip_angle(paper):
         sideways = 0.02 * paper.frame_at(w.progress().s).binormal
         pybullet.resetBaseVelocity(w._robot, sideways.tolist(), [0.0, 0.0, 0.0], physicsClientId=w._client)
         servo.drive(w, 1.0 / 240.0)
-        assert abs(w.contacts()[0].slip_velocity_across) > 0.003
+        # still sliding after the first step (1.6 mm/s; rolling jitters by 0.1-0.3 mm/s)
+        assert abs(w.contacts()[0].slip_velocity_across) > 0.001
         servo.drive(w, 1.0 / 240.0)
         assert np.all(w.lateral_friction_ratios()[0] > 0.3 * law.max_ratio)
         servo.drive(w, 1.0 / 240.0)

@@ -55,8 +55,8 @@ def _ensemble_speeds(mu_deg: float, measured: bool) -> list[tuple[int, str, np.n
     0.0,
     30.0,
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="the elbow's A/C split: A -2.9 / B +1.1 / C +1.3 % off Kim (five-run ensemble; -0.3 / +0.2 / +0.1 % with"
-               " gravity off), the U-bend within 1 %, see docs/sim_physics.md")),
+        reason="the elbow: A -2.9 / B +1.2 / C +1.2 % off Kim (five-run ensemble), from the body's out-of-plane yaw"
+               " snapping by about 80 mrad inside the steady part, see docs/sim_physics.md, 'The mu = 60 elbow'")),
 ])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=False):
@@ -67,10 +67,10 @@ def test_track_speeds_match_kim_in_the_bends(mu_deg):
 @pytest.mark.parametrize("mu_deg", [
     0.0,
     pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="elbow: the body turns 1.0 deg about the axis (30 -> 31.0 deg) while its tracks keep near the speeds of"
-               " the commanded mu (C +1.4 % there, +1.8 % at the body's measured mu), see docs/sim_physics.md")),
+        reason="elbow: the body turns 0.9 deg about the axis (30 -> 30.9 deg) while its tracks keep near the speeds of"
+               " the commanded mu (C +1.3 % there, +1.8 % at the body's measured mu), see docs/sim_physics.md")),
     pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the A/C split, A -2.9 % at the measured mu (C +1.2 %), see docs/sim_physics.md")),
+        reason="elbow: the out-of-plane yaw's snap, A -3.0 % at the measured mu (B +1.2 %), see docs/sim_physics.md")),
 ])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=True):

@@ -5,11 +5,15 @@ from y):
 
     base_link --module_X_slide (prismatic, axis toward the body: position = spring compression)--> module_X_carriage
       --module_X_tilt (revolute about the track's cross axis)--> module_X_frame
-        --track_X (drive joint, continuous)--> track_X_sprocket (geared to the rollers by the world)
-        --track_X_roller_k (continuous)--> track_X_roller_k_link   (sphere collision, radius D_s/2)
+        --track_X (drive joint, continuous)--> track_X_roller_m_link: the roller at the tilt pivot (the middle one
+            of an odd row) is the sprocket, with its mass and inertia added: same radius D_s/2, same axle
+        --track_X_roller_k (continuous)--> track_X_roller_k_link   (the others, geared to the drive by the world;
+            sphere collision, radius D_s/2)
       or, with roller_yaw configured, for the rollers off the tilt pivot (caster rollers):
         --track_X_roller_k_yaw (revolute about y, pivot `trail` ahead of the roller centre)--> track_X_roller_k_fork
           --track_X_roller_k (continuous)--> track_X_roller_k_link
+      An even row has no roller at the pivot: there the drive joint carries a link track_X_sprocket of its own,
+      geared to every roller.
 
 Every module-local frame has x forward, y radially outward and z = x cross y, the roller axle (the track's cross
 direction); a positive roller or drive rotation about z drives the robot forward.
@@ -91,17 +95,31 @@ def yawed_rollers(cfg: RobotConfig) -> list[int]:
     return [k for k, x in enumerate(roller_offsets(cfg)) if abs(x) > 1e-9]
 
 
+def pivot_roller(cfg: RobotConfig) -> int | None:
+    """Index of the roller at the tilt pivot (the middle one of an odd row), which is the track's sprocket and
+    turns on the drive joint; None for an even row. Merging the two is exact (one axle, one radius, geared 1:1)
+    and saves the solver a link and a gear constraint per track: a quarter of a physics step (docs/sim_physics.md)."""
+    t = cfg.module.track
+    return t.roller_count // 2 if t.roller_count % 2 == 1 else None
+
+
+def geared_rollers(cfg: RobotConfig) -> list[int]:
+    """Indices of the rollers the world gears to the drive joint: all but the one that turns on it."""
+    mid = pivot_roller(cfg)
+    return [k for k in range(cfg.module.track.roller_count) if k != mid]
+
+
 def roller_centre_radius(cfg: RobotConfig) -> float:
     """m, distance of the roller axles from the body axis at zero compression."""
     return cfg.module.extended_contact_radius - cfg.module.track.roller_radius
 
 
 def joint_names(cfg: RobotConfig) -> tuple[str, ...]:
-    """The /joint_states order: drive joints, then the rollers track by track, then slide/tilt module by module,
-    then (caster rollers only) the roller yaw joints track by track."""
-    n = cfg.module.track.roller_count
+    """The /joint_states order: drive joints, then the rollers geared to them track by track (the roller at the
+    tilt pivot turns on its drive joint and has none of its own), then slide/tilt module by module, then (caster
+    rollers only) the roller yaw joints track by track."""
     drives = [m.drive for m in MODULES]
-    rollers = [m.roller(k) for m in MODULES for k in range(n)]
+    rollers = [m.roller(k) for m in MODULES for k in geared_rollers(cfg)]
     modules = [name for m in MODULES for name in (m.slide, m.tilt)]
     yaws = [m.roller_yaw(k) for m in MODULES for k in yawed_rollers(cfg)]
     return (*drives, *rollers, *modules, *yaws)
@@ -161,14 +179,22 @@ def robot_urdf(cfg: RobotConfig) -> str:
             (0.0, 0.0, 1.0),
             f'<limit lower="{_f(-m.tilt_limit)}" upper="{_f(m.tilt_limit)}" effort="1000" velocity="10"/>'))
         si = t.sprocket_inertia
-        parts.append(_link(names.sprocket_link, _inertial(t.sprocket_mass, si / 2, si / 2, si)))
-        parts.append(_joint(names.drive, "continuous", names.frame_link, names.sprocket_link,
-                            (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+        mid = pivot_roller(cfg)
+        if mid is None:
+            parts.append(_link(names.sprocket_link, _inertial(t.sprocket_mass, si / 2, si / 2, si)))
+            parts.append(_joint(names.drive, "continuous", names.frame_link, names.sprocket_link,
+                                (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
         ri = t.roller_inertia
         yaw = t.roller_yaw
         yawed = yawed_rollers(cfg)
         for k, x in enumerate(roller_offsets(cfg)):
             mass = t.roller_mass + (yaw.fork_mass if yaw is not None and k not in yawed else 0.0)
+            if k == mid:   # the sprocket: the drive joint carries this roller
+                body = _inertial(mass + t.sprocket_mass, (ri + si) / 2, (ri + si) / 2, ri + si)
+                parts.append(_link(names.roller_link(k), body + roller_vis + roller_col))
+                parts.append(_joint(names.drive, "continuous", names.frame_link, names.roller_link(k),
+                                    (x, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0)))
+                continue
             parts.append(_link(names.roller_link(k), _inertial(mass, ri / 2, ri / 2, ri) + roller_vis + roller_col))
             if k not in yawed:
                 parts.append(_joint(names.roller(k), "continuous", names.frame_link, names.roller_link(k),

@@ -22,7 +22,7 @@ from .cornering import cornering_ratio, follow, roller_slip, slip_angle
 from .geometry import PipeNetwork
 from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
-from .robot_model import MODULES, joint_names, robot_urdf, roller_offsets, yawed_rollers
+from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, roller_offsets, yawed_rollers
 
 SEATING_SEARCH = 0.002   # m, how far from a roller _seat_modules looks for the wall
 RATIO_RESOLUTION = 0.01  # a roller's friction ratio across is sent to Bullet when it moved by more than 1 %
@@ -228,7 +228,8 @@ class SimWorld:
         self._spring_slots = [self.joint_names.index(n) for n in
                               [x for m in MODULES for x in (m.slide, m.tilt)]
                               + [m.roller_yaw(k) for m in MODULES for k in yawed]]
-        self._rollers = [[index[m.roller(k)] for k in range(nroll)] for m in MODULES]
+        mid = pivot_roller(self.robot)   # that roller is the sprocket: a link's index is its parent joint's
+        self._rollers = [[index[m.drive] if k == mid else index[m.roller(k)] for k in range(nroll)] for m in MODULES]
         self._frames = list(self._tilts)  # a link's index is its parent joint's: module_X_frame
         self._roller_track = {j: i for i, row in enumerate(self._rollers) for j in row}
         self._torque_joints = self._drive + self._springs
@@ -269,6 +270,8 @@ class SimWorld:
         self._gears = []
         for i, row in enumerate(self._rollers):
             for j in row:
+                if j == self._drive[i]:
+                    continue   # the sprocket itself
                 g = p.createConstraint(rid, self._drive[i], rid, j, p.JOINT_GEAR, [0.0, 0.0, 1.0],
                                        [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
                 p.changeConstraint(g, gearRatio=-1.0, maxForce=self.settings.gear_max_force,
