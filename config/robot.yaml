@@ -32,8 +32,8 @@ robot:
       roller_spacing: 0.080  # roller centres at -80 / 0 / +80 mm along the axis
       roller_mass: 0.04      # + 10 g caster fork = the 50 g per roller of the mass budget
       roller_inertia: 5.0e-4 # kg m^2: the track belt's inertia reflected to a roller (3e-5 misbehaves)
-      sprocket_radius: 0.040 # D_s / 2 (paper)
-      sprocket_mass: 0.01
+      sprocket_radius: 0.040 # D_s / 2 (paper); the middle roller (at the tilt pivot) is the sprocket, so = roller_radius
+      sprocket_mass: 0.01    # kg, carried by the middle roller's link
       sprocket_inertia: 1.0e-3
       friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
       # Friction across the track (along the roller axle): a rubber track's cornering force, C_alpha x slip
