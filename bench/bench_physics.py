@@ -44,7 +44,8 @@ from paper_run import (
 TOLERANCE = {"straight": 1.0, "bend": 1.5}   # %, the targets
 SPEED_TARGET = 8.0                            # x real time
 TURN_SPAN = 0.05     # m of travel over which a bend's out-of-plane heading change is judged
-TURN_FLAG = 0.02     # rad: a larger change within TURN_SPAN is a yaw transition, not heading noise (2-5 mrad)
+TURN_FLAG = 0.02     # rad: a larger change within TURN_SPAN is a yaw transition, not heading noise (steady
+                     # bends: 4-11 mrad in 50 mm)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -87,14 +87,6 @@ def roller_offsets(cfg: RobotConfig) -> list[float]:
     return [(k - (t.roller_count - 1) / 2.0) * t.roller_spacing for k in range(t.roller_count)]
 
 
-def yawed_rollers(cfg: RobotConfig) -> list[int]:
-    """Indices of the rollers with a caster (yaw) joint: those off the tilt pivot. A roller at the pivot runs on
-    the module's own path and needs none (its fork is then rigid); none without `roller_yaw`."""
-    if cfg.module.track.roller_yaw is None:
-        return []
-    return [k for k, x in enumerate(roller_offsets(cfg)) if abs(x) > 1e-9]
-
-
 def pivot_roller(cfg: RobotConfig) -> int | None:
     """Index of the roller at the tilt pivot (the middle one of an odd row), which is the track's sprocket and
     turns on the drive joint; None for an even row. Merging the two is exact (one axle, one radius, geared 1:1)
@@ -107,6 +99,13 @@ def geared_rollers(cfg: RobotConfig) -> list[int]:
     """Indices of the rollers the world gears to the drive joint: all but the one that turns on it."""
     mid = pivot_roller(cfg)
     return [k for k in range(cfg.module.track.roller_count) if k != mid]
+
+
+def yawed_rollers(cfg: RobotConfig) -> list[int]:
+    """Indices of the rollers with a caster (yaw) joint: those off the tilt pivot, i.e. the geared ones. A roller
+    at the pivot runs on the module's own path and needs none (its fork is then rigid); none without
+    `roller_yaw`."""
+    return [] if cfg.module.track.roller_yaw is None else geared_rollers(cfg)
 
 
 def roller_centre_radius(cfg: RobotConfig) -> float:

@@ -508,7 +508,7 @@ class SimWorld:
                 track = self._roller_track.get(cp[3])
                 if track is not None and cp[9] > 0.0:
                     points[track].append(cp)
-        links = [j for row in self._rollers for j in row] + self._frames
+        links = self._corner_links + self._frames   # every roller, then the module frames
         states = p.getLinkStates(rid, links, computeLinkVelocity=1, physicsClientId=c)
         by_link = dict(zip(links, states, strict=True))
         out = []

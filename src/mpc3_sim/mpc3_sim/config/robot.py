@@ -89,11 +89,15 @@ class TrackConfig(StrictModel):
     roller_yaw: RollerYawConfig | None = None     # None: rollers fixed in yaw (rigid row)
 
     @model_validator(mode="after")
-    def _one_lateral_model(self) -> TrackConfig:
+    def _rollers_turn_with_the_sprocket(self) -> TrackConfig:
         if not math.isclose(self.roller_radius, self.sprocket_radius, rel_tol=1e-9):
             raise ValueError(f"roller_radius ({self.roller_radius} m) must equal sprocket_radius "
                              f"({self.sprocket_radius} m): the rollers turn 1:1 with the sprocket (the middle one "
                              "is the sprocket), so only then does the wall see the track's speed")
+        return self
+
+    @model_validator(mode="after")
+    def _one_lateral_model(self) -> TrackConfig:
         if (self.cornering is None) == (self.lateral_friction_ratio is None):
             raise ValueError("give either cornering (the limit across follows the slip angle) or "
                              "lateral_friction_ratio (a fixed one), not both or neither")
