@@ -24,6 +24,7 @@ from collections.abc import Sequence
 from .config.robot import CorneringConfig
 
 Vec = Sequence[float]
+AXLE_IN_WALL_MIN = 1e-9   # length of the axle laid into the wall below which it has no direction
 
 
 def _dot(a: Vec, b: Vec) -> float:
@@ -37,10 +38,13 @@ def _cross(a: Vec, b: Vec) -> tuple[float, float, float]:
 def roller_slip(lin: Vec, ang: Vec, centre: Vec, contact: Vec, normal: Vec, axle: Vec) -> tuple[float, float]:
     """(across, forward) m/s of one roller (world frame): the velocity of its material at the `contact` point
     over the static wall, along its `axle` laid into the wall's plane (unit `normal`); and the speed at which its
-    `centre` moves on across that axle, i.e. how fast it rolls on. `lin`, `ang`: the roller's velocities."""
+    `centre` moves on across that axle, i.e. how fast it rolls on. `lin`, `ang`: the roller's velocities.
+    An axle along the normal (a roller standing on its face) has no direction across: (0, 0)."""
     an = _dot(axle, normal)
     t = (axle[0] - an * normal[0], axle[1] - an * normal[1], axle[2] - an * normal[2])
     norm = math.sqrt(_dot(t, t))
+    if norm < AXLE_IN_WALL_MIN:
+        return 0.0, 0.0
     t = (t[0] / norm, t[1] / norm, t[2] / norm)
     w = _cross(ang, (contact[0] - centre[0], contact[1] - centre[1], contact[2] - centre[2]))
     across = (lin[0] + w[0]) * t[0] + (lin[1] + w[1]) * t[1] + (lin[2] + w[2]) * t[2]
