@@ -48,12 +48,12 @@ def test_an_axle_tilted_out_of_the_wall_is_laid_into_it():
     assert forward == pytest.approx(0.05)
 
 
-
 def test_an_axle_along_the_wall_normal_has_no_slip_across():
     # a roller standing on its face: no direction across the track lies in the wall, so no slip and no limit
     across, forward = roller_slip((0.05, 0.002, 0.0), (0.0, 0.0, 1.0), CENTRE, CONTACT, NORMAL, NORMAL)
     assert (across, forward) == (0.0, 0.0)
     assert cornering_ratio(slip_angle(across, forward, LAW.min_speed), LAW) == LAW.min_ratio
+
 
 def test_slip_angle_is_taken_against_a_floor_speed():
     assert slip_angle(-0.002, 0.05, 0.01) == pytest.approx(0.04)

@@ -405,7 +405,7 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
                   "measured from the body pose, not at the commanded one: nothing holds the passive robot's "
                   "roll about its axis in the bends (docs/sim_physics.md), and each track's theoretical speed "
                   "follows its actual angle. Mean measured orientation while the body centre is in a bend "
-                  "(how far it rolled): "
+                  "(less the commanded one, how far it rolled): "
                   + "; ".join(f"{_mu(mu)}: {fmt(m)} deg" for mu, m in _bend_orientations(runs).items()) + ".", ""]
         body = [[_mu(r["mu_deg"]), r["group"], fmt(r["ape_pct"]), fmt(r["ape_max_pct"]),
                  f"<= {r['target_pct']:g}", _verdict(r["passed"])] for r in measured]
