@@ -56,6 +56,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="Hz of the torque exchange (default 30: 8 physics steps each, as config/params/sim.yaml)")
     ap.add_argument("--physics-rate", type=float, default=WorldSettings.physics_rate_hz)
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
+    ap.add_argument("--residual-threshold", type=float, default=WorldSettings.solver_residual_threshold,
+                    help="the solver stops below this residual (default 1e-4; 1e-6 converges the elbow's yaw, "
+                         "docs/sim_physics.md)")
     ap.add_argument("--contact-processing", type=float, default=WorldSettings.contact_processing_threshold,
                     help="m, contact points farther from the wall stay out of the solver (default %(default)g)")
     ap.add_argument("--ensemble", type=int, default=1, metavar="N",
@@ -74,6 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ConfigError) as exc:
         ap.error(str(exc))
     settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations,
+                             solver_residual_threshold=args.residual_threshold,
                              contact_processing_threshold=args.contact_processing, gravity=args.gravity)
     mus = args.mu if args.mu else ([0.0] if args.quick else [0.0, 30.0, 60.0])
     stop = network.sections[1].s_end if args.quick else None
@@ -101,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
               f"sim {res.sim_time:.2f} s, "
               f"wall {res.wall_time:.2f} s, real-time factor {rtf:.1f}x (target {SPEED_TARGET:g}x: "
               f"{'ok' if rtf >= SPEED_TARGET else 'MISSED'}; physics {settings.physics_rate_hz:g} Hz, "
-              f"{settings.solver_iterations} iterations, control {control:g} Hz)")
+              f"{settings.solver_iterations} iterations to a residual of {settings.solver_residual_threshold:g}, "
+              f"control {control:g} Hz)")
         all_ok &= passed and rtf >= SPEED_TARGET
         half = robot.body.length / 2
         windows = {idx: (lo, hi) for idx, _, _, lo, hi in steady_section_speeds(res, network, half)}

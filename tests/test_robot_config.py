@@ -75,6 +75,8 @@ def _write(tmp_path, mutate):
      "only without cornering"),
     (lambda d: d["module"]["track"]["roller_yaw"].update(limit_deg=60.0), "robot.module.track.roller_yaw.limit_deg",
      "less than or equal to 45"),
+    (lambda d: d["module"]["track"]["roller_yaw"].update(lever="middle"), "robot.module.track.roller_yaw.lever",
+     "'contact' or 'foot'"),
 ])
 def test_bad_values_name_the_key_and_the_reason(tmp_path, mutate, key, reason):
     with pytest.raises(ConfigError) as info:

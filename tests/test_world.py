@@ -251,3 +251,55 @@ def test_without_cornering_the_ratio_stays_fixed(paper):
     with SimWorld(robot, paper, 0.0) as w:
         MeanAngleServo().drive(w, 0.5)
         assert np.all(w.lateral_friction_ratios() == 0.3)
+
+
+def with_lever(lever: str):
+    yaw = ROBOT.module.track.roller_yaw.model_copy(update={"lever": lever})
+    track = ROBOT.module.track.model_copy(update={"roller_yaw": yaw})
+    return ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
+
+
+def expected_lever_torques(w: SimWorld) -> np.ndarray:
+    """(3, casters) N m, from the contacts as Bullet reports them (numpy, joint names looked up afresh): each
+    caster's across-track friction moved from its contact to the point under its centre, about its fork's y."""
+    c, rid = w._client, w._robot
+    index = {pybullet.getJointInfo(rid, j, physicsClientId=c)[1].decode(): j
+             for j in range(pybullet.getNumJoints(rid, physicsClientId=c))}
+    out = np.zeros((3, 2))
+    for i, x in enumerate("abc"):
+        for m, k in enumerate((0, 2)):
+            roller, fork = index[f"track_{x}_roller_{k}"], index[f"track_{x}_roller_{k}_yaw"]
+            pts = [cp for cp in pybullet.getContactPoints(bodyA=rid, linkIndexA=roller, physicsClientId=c)
+                   if cp[9] > 0.0]
+            if not pts:
+                continue
+            n = np.array([cp[9] for cp in pts])
+            point = (n[:, None] * np.array([cp[5] for cp in pts])).sum(0) / n.sum()
+            normal = (n[:, None] * np.array([cp[7] for cp in pts])).sum(0)
+            normal /= np.linalg.norm(normal)
+            friction = sum(cp[10] * np.array(cp[11]) + cp[12] * np.array(cp[13]) for cp in pts)
+            rs = pybullet.getLinkState(rid, roller, physicsClientId=c)
+            axle = np.array(pybullet.getMatrixFromQuaternion(rs[5])).reshape(3, 3)[:, 2]
+            across = axle - (axle @ normal) * normal
+            across /= np.linalg.norm(across)
+            yaw_axis = np.array(pybullet.getMatrixFromQuaternion(
+                pybullet.getLinkState(rid, fork, physicsClientId=c)[5])).reshape(3, 3)[:, 1]
+            out[i, m] = -np.cross(point - np.array(rs[0]), across) @ yaw_axis * (friction @ across)
+    return out
+
+
+def test_the_foot_lever_moves_each_casters_sideways_force_under_its_centre(paper):
+    """In the elbow at mu = 60, B rides on its casters on the outer wall, whose contacts slide along the rollers:
+    the world adds, on each yaw joint, the torque computed from the contacts it stepped from."""
+    with SimWorld(with_lever("foot"), paper, 60.0, start_s=0.85) as w:
+        servo = MeanAngleServo()
+        servo.drive(w, 0.5)
+        for _ in range(10):
+            expected = expected_lever_torques(w)
+            servo.drive(w, 1.0 / 240.0)
+            assert w.caster_lever_torques() == pytest.approx(expected, rel=1e-6, abs=1e-9)
+        # B's casters push sideways at up to several newtons, their contacts mm off the centre
+        assert np.abs(w.caster_lever_torques()[1]).max() > 1e-4
+    with SimWorld(ROBOT, paper, 60.0, start_s=0.85) as w:
+        MeanAngleServo().drive(w, 0.2)
+        assert np.all(w.caster_lever_torques() == 0.0)

@@ -18,21 +18,16 @@ would be most of the work.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
-
 from .config.robot import CorneringConfig
+from .vec3 import Vec, cross, dot, unit_in_plane
 
-Vec = Sequence[float]
 AXLE_IN_WALL_MIN = 1e-9   # length of the axle laid into the wall below which it has no direction
 
 
-def _dot(a: Vec, b: Vec) -> float:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _cross(a: Vec, b: Vec) -> tuple[float, float, float]:
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+def across_track(axle: Vec, normal: Vec) -> tuple[float, float, float] | None:
+    """The unit direction across the track in the wall's plane: the roller's `axle` laid into the plane of the
+    unit `normal`; None for an axle along the normal (a roller standing on its face)."""
+    return unit_in_plane(axle, normal, AXLE_IN_WALL_MIN)
 
 
 def roller_slip(lin: Vec, ang: Vec, centre: Vec, contact: Vec, normal: Vec, axle: Vec) -> tuple[float, float]:
@@ -40,15 +35,12 @@ def roller_slip(lin: Vec, ang: Vec, centre: Vec, contact: Vec, normal: Vec, axle
     over the static wall, along its `axle` laid into the wall's plane (unit `normal`); and the speed at which its
     `centre` moves on across that axle, i.e. how fast it rolls on. `lin`, `ang`: the roller's velocities.
     An axle along the normal (a roller standing on its face) has no direction across: (0, 0)."""
-    an = _dot(axle, normal)
-    t = (axle[0] - an * normal[0], axle[1] - an * normal[1], axle[2] - an * normal[2])
-    norm = math.sqrt(_dot(t, t))
-    if norm < AXLE_IN_WALL_MIN:
+    t = across_track(axle, normal)
+    if t is None:
         return 0.0, 0.0
-    t = (t[0] / norm, t[1] / norm, t[2] / norm)
-    w = _cross(ang, (contact[0] - centre[0], contact[1] - centre[1], contact[2] - centre[2]))
+    w = cross(ang, (contact[0] - centre[0], contact[1] - centre[1], contact[2] - centre[2]))
     across = (lin[0] + w[0]) * t[0] + (lin[1] + w[1]) * t[1] + (lin[2] + w[2]) * t[2]
-    forward = abs(_dot(lin, _cross(t, normal)))
+    forward = abs(dot(lin, cross(t, normal)))
     return across, forward
 
 

@@ -17,8 +17,9 @@ import numpy as np
 import pybullet as p
 
 from . import contacts as contact_math
+from .caster_lever import slide_torque
 from .config.robot import RobotConfig
-from .cornering import cornering_ratio, follow, roller_slip, slip_angle
+from .cornering import across_track, cornering_ratio, follow, roller_slip, slip_angle
 from .geometry import PipeNetwork
 from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
@@ -257,6 +258,12 @@ class SimWorld:
         self._corner_ratio = insertion_ratios * len(self._rollers)
         self._corner_applied = list(self._corner_ratio)   # what Bullet has: changed when it drifts farther
         self._corner_index = {j: k for k, j in enumerate(self._corner_links)}
+        # lever: foot: a caster roller's index in _corner_links -> its yaw joint's place in _yaws
+        self._lever_slots: dict[int, int] = {}
+        if yaw is not None and yaw.lever == "foot":
+            self._lever_slots = {self._corner_index[self._rollers[i][k]]: i * len(yawed) + m
+                                 for i in range(3) for m, k in enumerate(yawed)}
+        self._lever_torques = [0.0] * len(self._yaws)
         s = self.robot.module.spring
         lim = self.robot.module.tilt_limit
         for j_slide, j_tilt in zip(self._slides, self._tilts, strict=True):
@@ -323,19 +330,25 @@ class SimWorld:
         # slide axis points toward the body: the spring pushes the module out, i.e. a negative joint force;
         # tilt and yaw springs restore, i.e. act against the angle
         forces = [*self._last_torques.tolist(), *(-eff).tolist()]
+        if self._lever_slots:
+            for m, tau in enumerate(self._lever_torques, start=len(forces) - len(self._lever_torques)):
+                forces[m] += tau
         p.setJointMotorControlArray(self._robot, self._torque_joints, p.TORQUE_CONTROL, forces=forces,
                                     physicsClientId=c)
 
     def _apply_cornering(self) -> None:
         """Set each roller's friction limit across the track from its slip angle (mpc3_sim.cornering) at its
         contact (the normal-force-weighted mean of its points); a roller off the wall relaxes toward min_ratio.
+        With `roller_yaw.lever: foot` it also sets the casters' lever torques (mpc3_sim.caster_lever) from the
+        same contacts, which the next `_apply_springs` adds on the yaw joints.
         Scalar code: it runs every physics step (about 30 contact points, nine rollers)."""
         law = self.robot.module.track.cornering
         if law is None:
             return
         c, rid = self._client, self._robot
         index = self._corner_index
-        sums: dict[int, list[float]] = {}     # roller -> [N, N x point (3), N x normal (3)]
+        lever = self._lever_slots
+        sums: dict[int, list[float]] = {}     # roller -> [N, N x point (3), N x normal (3)(, friction (3))]
         for pipe in self._pipe_ids:
             for cp in p.getContactPoints(bodyA=rid, bodyB=pipe, physicsClientId=c):
                 f = cp[9]
@@ -347,7 +360,9 @@ class SimWorld:
                 pos, nrm = cp[5], cp[7]
                 acc = sums.get(k)
                 if acc is None:
-                    sums[k] = [f, f * pos[0], f * pos[1], f * pos[2], f * nrm[0], f * nrm[1], f * nrm[2]]
+                    acc = sums[k] = [f, f * pos[0], f * pos[1], f * pos[2], f * nrm[0], f * nrm[1], f * nrm[2]]
+                    if lever:
+                        acc += (0.0, 0.0, 0.0)
                 else:
                     acc[0] += f
                     acc[1] += f * pos[0]
@@ -356,20 +371,39 @@ class SimWorld:
                     acc[4] += f * nrm[0]
                     acc[5] += f * nrm[1]
                     acc[6] += f * nrm[2]
+                if lever:
+                    f1, d1, f2, d2 = cp[10], cp[11], cp[12], cp[13]
+                    acc[7] += f1 * d1[0] + f2 * d2[0]
+                    acc[8] += f1 * d1[1] + f2 * d2[1]
+                    acc[9] += f1 * d1[2] + f2 * d2[2]
         targets = [law.min_ratio] * len(self._corner_links)
+        torques = self._lever_torques
+        if lever:
+            torques[:] = [0.0] * len(torques)
         if sums:
             on = sorted(sums)
             states = p.getLinkStates(rid, [self._corner_links[k] for k in on], computeLinkVelocity=1,
                                      physicsClientId=c)
+            casters = [k for k in on if k in lever]
+            forks = dict(zip(casters, p.getLinkStates(rid, [self._yaws[lever[k]] for k in casters],
+                                                      physicsClientId=c), strict=True)) if casters else {}
             for k, st in zip(on, states, strict=True):
                 acc = sums[k]
                 w = acc[0]
                 norm = math.sqrt(acc[4] * acc[4] + acc[5] * acc[5] + acc[6] * acc[6])
                 x, y, z, q = st[5]             # the roller's axle is its link z: the quaternion's third column
                 axle = (2.0 * (x * z + q * y), 2.0 * (y * z - q * x), 1.0 - 2.0 * (x * x + y * y))
-                across, forward = roller_slip(st[6], st[7], st[0], (acc[1] / w, acc[2] / w, acc[3] / w),
-                                              (acc[4] / norm, acc[5] / norm, acc[6] / norm), axle)
+                point = (acc[1] / w, acc[2] / w, acc[3] / w)
+                normal = (acc[4] / norm, acc[5] / norm, acc[6] / norm)
+                across, forward = roller_slip(st[6], st[7], st[0], point, normal, axle)
                 targets[k] = cornering_ratio(slip_angle(across, forward, law.min_speed), law)
+                fork = forks.get(k)
+                if fork is not None:
+                    direction = across_track(axle, normal)
+                    if direction is not None:
+                        x, y, z, q = fork[5]   # the yaw axis is the fork's link y: the quaternion's second column
+                        yaw_axis = (2.0 * (x * y - q * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + q * x))
+                        torques[lever[k]] = slide_torque(point, st[0], acc[7:10], direction, yaw_axis)
         ratios, applied = self._corner_ratio, self._corner_applied
         dt = self.dt
         for k, j in enumerate(self._corner_links):
@@ -377,6 +411,11 @@ class SimWorld:
             if abs(r - applied[k]) > RATIO_RESOLUTION * applied[k]:
                 applied[k] = r
                 p.changeDynamics(rid, j, anisotropicFriction=[1.0, 1.0, r], physicsClientId=c)
+
+    def caster_lever_torques(self) -> np.ndarray:
+        """(3, casters): N m added on each caster's yaw joint in the last physics step by `roller_yaw.lever: foot`
+        (mpc3_sim.caster_lever), rear to front; zeros with `lever: contact` or for a caster off the wall."""
+        return np.array(self._lever_torques).reshape(3, -1)
 
     def lateral_friction_ratios(self) -> np.ndarray:
         """(3, rollers): each roller's friction limit across the track over the one along it, rear to front, as
@@ -393,8 +432,8 @@ class SimWorld:
         self._last_torques = tau.copy()
         c = self._client
         for _ in range(int(substeps)):
+            self._apply_cornering()      # first: it sets the casters' lever torques that the springs add
             self._apply_springs()
-            self._apply_cornering()
             p.stepSimulation(physicsClientId=c)
             self.step_count += 1
             self.time = self.step_count * self.dt

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -41,6 +41,9 @@ class RollerYawConfig(StrictModel):
     limit_deg: float = Field(gt=0.0, le=45.0, allow_inf_nan=False, strict=False)   # deg, +- stop
     trail: Length                # m, pivot ahead of the roller centre along the track: the sideways force steers
     fork_mass: Positive          # kg, the link between the pivot and the roller axle
+    # where the sideways force acts on the caster: at the sphere's contact (which slides along the roller on a
+    # wall curved along the track) or at the foot under the roller centre (every lever = trail; caster_lever.py)
+    lever: Literal["contact", "foot"] = "contact"
 
     @property
     def limit(self) -> float:
