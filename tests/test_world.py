@@ -253,9 +253,10 @@ def test_without_cornering_the_ratio_stays_fixed(paper):
         assert np.all(w.lateral_friction_ratios() == 0.3)
 
 
-def with_lever(lever: str):
+def with_lever(lever: str, cornering: bool = True):
     yaw = ROBOT.module.track.roller_yaw.model_copy(update={"lever": lever})
-    track = ROBOT.module.track.model_copy(update={"roller_yaw": yaw})
+    fixed = {} if cornering else {"cornering": None, "lateral_friction_ratio": 0.3}
+    track = ROBOT.module.track.model_copy(update={"roller_yaw": yaw, **fixed})
     return ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"track": track})})
 
 
@@ -288,10 +289,12 @@ def expected_lever_torques(w: SimWorld) -> np.ndarray:
     return out
 
 
-def test_the_foot_lever_moves_each_casters_sideways_force_under_its_centre(paper):
+@pytest.mark.parametrize("cornering", [True, False])
+def test_the_foot_lever_moves_each_casters_sideways_force_under_its_centre(paper, cornering):
     """In the elbow at mu = 60, B rides on its casters on the outer wall, whose contacts slide along the rollers:
-    the world adds, on each yaw joint, the torque computed from the contacts it stepped from."""
-    with SimWorld(with_lever("foot"), paper, 60.0, start_s=0.85) as w:
+    the world adds, on each yaw joint, the torque computed from the contacts it stepped from (with the
+    cornering law or a fixed ratio across)."""
+    with SimWorld(with_lever("foot", cornering), paper, 60.0, start_s=0.85) as w:
         servo = MeanAngleServo()
         servo.drive(w, 0.5)
         for _ in range(10):

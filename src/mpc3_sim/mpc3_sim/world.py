@@ -340,14 +340,14 @@ class SimWorld:
         """Set each roller's friction limit across the track from its slip angle (mpc3_sim.cornering) at its
         contact (the normal-force-weighted mean of its points); a roller off the wall relaxes toward min_ratio.
         With `roller_yaw.lever: foot` it also sets the casters' lever torques (mpc3_sim.caster_lever) from the
-        same contacts, which the next `_apply_springs` adds on the yaw joints.
+        same contacts, which the next `_apply_springs` adds on the yaw joints (with or without cornering).
         Scalar code: it runs every physics step (about 30 contact points, nine rollers)."""
         law = self.robot.module.track.cornering
-        if law is None:
+        lever = self._lever_slots
+        if law is None and not lever:
             return
         c, rid = self._client, self._robot
         index = self._corner_index
-        lever = self._lever_slots
         sums: dict[int, list[float]] = {}     # roller -> [N, N x point (3), N x normal (3)(, friction (3))]
         for pipe in self._pipe_ids:
             for cp in p.getContactPoints(bodyA=rid, bodyB=pipe, physicsClientId=c):
@@ -376,7 +376,7 @@ class SimWorld:
                     acc[7] += f1 * d1[0] + f2 * d2[0]
                     acc[8] += f1 * d1[1] + f2 * d2[1]
                     acc[9] += f1 * d1[2] + f2 * d2[2]
-        targets = [law.min_ratio] * len(self._corner_links)
+        targets = [0.0 if law is None else law.min_ratio] * len(self._corner_links)
         torques = self._lever_torques
         if lever:
             torques[:] = [0.0] * len(torques)
@@ -395,8 +395,9 @@ class SimWorld:
                 axle = (2.0 * (x * z + q * y), 2.0 * (y * z - q * x), 1.0 - 2.0 * (x * x + y * y))
                 point = (acc[1] / w, acc[2] / w, acc[3] / w)
                 normal = (acc[4] / norm, acc[5] / norm, acc[6] / norm)
-                across, forward = roller_slip(st[6], st[7], st[0], point, normal, axle)
-                targets[k] = cornering_ratio(slip_angle(across, forward, law.min_speed), law)
+                if law is not None:
+                    across, forward = roller_slip(st[6], st[7], st[0], point, normal, axle)
+                    targets[k] = cornering_ratio(slip_angle(across, forward, law.min_speed), law)
                 fork = forks.get(k)
                 if fork is not None:
                     direction = across_track(axle, normal)
@@ -404,6 +405,8 @@ class SimWorld:
                         x, y, z, q = fork[5]   # the yaw axis is the fork's link y: the quaternion's second column
                         yaw_axis = (2.0 * (x * y - q * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + q * x))
                         torques[lever[k]] = slide_torque(point, st[0], acc[7:10], direction, yaw_axis)
+        if law is None:
+            return
         ratios, applied = self._corner_ratio, self._corner_applied
         dt = self.dt
         for k, j in enumerate(self._corner_links):
