@@ -57,8 +57,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--physics-rate", type=float, default=WorldSettings.physics_rate_hz)
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
     ap.add_argument("--residual-threshold", type=float, default=WorldSettings.solver_residual_threshold,
-                    help="the solver stops below this residual (default 1e-4; 1e-6 converges the elbow's yaw, "
-                         "docs/sim_physics.md)")
+                    help="the solver stops below this residual (default %(default)g; docs/sim_physics.md, "
+                         "'What a converged solver does')")
     ap.add_argument("--contact-processing", type=float, default=WorldSettings.contact_processing_threshold,
                     help="m, contact points farther from the wall stay out of the solver (default %(default)g)")
     ap.add_argument("--ensemble", type=int, default=1, metavar="N",

@@ -57,8 +57,8 @@ robot:
         fork_mass: 0.01      # kg
         # Where the sideways force acts: `contact`, at the sphere's contact, which slides +-5.7 mm along an end
         # roller on a bend's outer wall (the front's lever 3.9 mm, the rear's 16 mm); `foot`, under the roller
-        # centre (every lever = trail: mpc3_sim/caster_lever.py). foot mends the mu = 0 / 30 elbows and, with
-        # the solver run to a residual of 1e-6, the mu = 60 elbow, but the mu = 30 U-bend then rolls out of
-        # 1.5 % (docs/sim_physics.md, "What a converged solver does")
+        # centre (every lever = trail: mpc3_sim/caster_lever.py). foot mends the mu = 0 / 30 elbows; with the
+        # solver run to a residual of 1e-6 the mu = 60 elbow holds in some runs, not all, and the mu = 30
+        # U-bend misses 1.5 % in every one (docs/sim_physics.md, "What a converged solver does")
         lever: contact
   wall_friction: 1.0         # steel pipe wall outside the network's friction patches
