@@ -116,3 +116,27 @@ def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[floa
             spin(0.05)
         else:
             time.sleep(0.02)
+
+
+def publish_until(publish: Callable[[], None], condition: Callable[[], bool], timeout: float,
+                  spin: Callable[[float], None], what: str, resend: float = 2.0) -> None:
+    """Publish, then wait for `condition`, publishing the same message again every `resend` s until it holds.
+
+    DDS discovery is per side: a writer can count a matched reader (and a reader a matched writer) while the
+    other side has not matched yet, and a volatile sample sent into that gap is dropped. Waiting on the match
+    counts closes the gap on one side only, so a request that must be answered is repeated until it is; the
+    node under test answers a repeated stamp again with dt = 0, for which it integrates nothing.
+    """
+    deadline = time.monotonic() + timeout
+    while True:
+        publish()
+        again = time.monotonic() + resend
+        while not condition():
+            now = time.monotonic()
+            if now > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            if now > again:
+                break
+            spin(0.05)
+        else:
+            return

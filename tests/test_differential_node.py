@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import signal
+from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
+from conftest import publish_until, wait_for
 from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
@@ -56,7 +57,7 @@ class Harness:
             self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, deep),
         ]
         self.n = 0
-        self.sent = 0
+        self.sent: Counter[int] = Counter()    # joint states published, per stamp (a resend counts again)
 
     @staticmethod
     def key(msg) -> int:
@@ -92,10 +93,15 @@ class Harness:
         if stamp_ns is None:
             self.n += 1
             stamp_ns = round(self.n * DT * 1e9)
-        self.js_pub.publish(self.joint_state(speeds, stamp_ns))
-        self.sent += 1
-        wait_for(lambda: stamp_ns in self.torques and stamp_ns in self.motor and stamp_ns in self.gears,
-                 10.0, self.spin, f"the reply to the joint state stamped {stamp_ns} ns")
+        msg = self.joint_state(speeds, stamp_ns)
+
+        def publish() -> None:
+            self.js_pub.publish(msg)
+            self.sent[stamp_ns] += 1
+
+        publish_until(publish,
+                      lambda: stamp_ns in self.torques and stamp_ns in self.motor and stamp_ns in self.gears,
+                      10.0, self.spin, f"the reply to the joint state stamped {stamp_ns} ns")
         return self.torques[stamp_ns], self.motor[stamp_ns]
 
     def run_until(self, speeds, condition, what: str, limit: int = 2000):
@@ -162,10 +168,12 @@ def test_ood3_torques_are_equal_and_k_tau_u_over_3j_under_any_track_speeds(node_
         speed = dict(zip(gears.name, gears.velocity, strict=True))
         assert speed["ring_r1"] == pytest.approx(motor.velocity[0] / K)
         assert speed["output_o1"] == pytest.approx(1.2566)
-        # Exactly one reply per joint state, each with its stamp.
-        wait_for(lambda: len(harness.replies) >= harness.sent, 5.0, harness.spin, "all replies")
+        # One reply per joint state, each with its stamp (a resent state may be answered once more, never more).
+        wait_for(lambda: set(harness.replies) >= set(harness.sent), 5.0, harness.spin, "all replies")
         harness.spin(0.2)
-        assert len(harness.replies) == harness.sent == len(set(harness.replies))
+        replies = Counter(harness.replies)
+        assert set(replies) == set(harness.sent)
+        assert all(replies[stamp] <= harness.sent[stamp] for stamp in replies), replies - harness.sent
         assert proc.stop(signal.SIGTERM) == 0
         assert "Traceback" not in proc.log()
 

@@ -14,7 +14,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
+from conftest import publish_until, wait_for
 from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
@@ -90,9 +90,8 @@ class FakeSim:
         msg.position = [0.0] * 4
         msg.velocity = [track_speed] * 3 + [0.0]
         msg.effort = [0.0] * 4
-        self.js_pub.publish(msg)
-        wait_for(lambda: stamp_ns in self.torques and stamp_ns in self.motor, 10.0, self.spin,
-                 f"the reply to the joint state stamped {stamp_ns} ns")
+        publish_until(lambda: self.js_pub.publish(msg), lambda: stamp_ns in self.torques and stamp_ns in self.motor,
+                      10.0, self.spin, f"the reply to the joint state stamped {stamp_ns} ns")
         return self.torques.pop(stamp_ns), self.motor.pop(stamp_ns)
 
     def diag_values(self) -> dict[str, str] | None:
