@@ -13,17 +13,20 @@ robot:
     frame_mass: 0.02         # kg: track side plates
     # Track surface 142.9 mm from the axis when fully extended: 5 mm preload travel in the 137.9 mm pipe.
     # In horizontal pipe the 1.6 kg body sags until the spring-force difference carries it: 1.5 k d = W, about
-    # 4 mm at 2.8 N/mm. With the paper's 1.25 mm the upper module reached its extended stop, lost the wall
-    # (N = 0, measured at mu = 60) and spun free (+15 %); 12 N/mm springs with 1.25 mm wedged at the elbow entry.
+    # 1.9 mm at 5.6 N/mm. With the paper's 1.25 mm (and 2.8 N/mm) the upper module reached its extended stop,
+    # lost the wall (N = 0, measured at mu = 60) and spun free (+15 %); 12 N/mm springs with 1.25 mm wedged at
+    # the elbow entry.
     extended_contact_radius: 0.1429
     spring:
       # Traction: 2.2 kg climbing a vertical pipe needs 3 mu N > m g, N > 8.0 N per track at mu = 0.9.
-      # Springs mounted with a pre-tension: N = F0 + k x = 16 + 2800 x 0.005 = 30 N per track (3.7x margin);
-      # the upper track keeps about 8 N in horizontal pipe; 60.8 N at the 16 mm stop.
-      # k = 2.8 N/mm: a soft spring keeps contact-force error near 1% (pybullet-notes).
-      stiffness: 2800.0
-      pretension: 16.0
-      damping: 20.0          # N s/m: about 0.4 of critical for a 0.2 kg module on 2.8 N/mm
+      # Springs mounted with a pre-tension: N = F0 + k x = 2 + 5600 x 0.005 = 30 N per track (3.7x margin);
+      # the upper track keeps about 16 N in horizontal pipe (measured, mu = 60); 91.6 N at the 16 mm stop.
+      # k = 5.6 N/mm, not softer: the sag moves every track's contact round the pipe off its module's angle,
+      # 3.7 mm (1.5 deg) at 2.8 N/mm, and with it the bend speeds (docs/sim_physics.md, "Stop 17"). Not much
+      # stiffer: a stiff spring amplifies the contact-force error (pybullet-notes: 20 N/mm gave 8 %).
+      stiffness: 5600.0
+      pretension: 2.0
+      damping: 20.0          # N s/m: about 0.3 of critical for a 0.2 kg module on 5.6 N/mm
       max_compression: 0.016 # paper; tilt limit derived from it: atan(16 mm / 160 mm roller span) = 5.71 deg
       tilt_damping: 0.1      # N m s/rad
     track:
@@ -42,7 +45,7 @@ robot:
       # robot roll about its axis in the bends.
       cornering:
         stiffness: 12.0      # 1/rad: C_alpha = 12 x friction x N, i.e. 0.19 N per N of load and degree
-        max_ratio: 0.6       # grip across at full slip (2.9 deg and more), over the grip along the track
+        max_ratio: 0.7       # grip across at full slip (3.3 deg and more), over the grip along the track
         min_ratio: 0.02      # what a roller rolling straight resists a sideways creep with
         time_constant: 0.02  # s: the limit follows the slip angle over about 5 physics steps
         min_speed: 0.01      # m/s: below it the slip angle is taken against this speed (start, stall)
@@ -50,15 +53,16 @@ robot:
       # the wall turns under it in a bend (front and rear rollers up to +-11 deg in the paper's bends). The front
       # and rear rollers yaw about the radial axis, coupled front = -rear; the middle one sits at the tilt pivot.
       roller_yaw:
-        stiffness: 0.05      # N m/rad per roller: the belt's lateral bending, soft (1 N sideways at 11 deg)
-        damping: 0.005       # N m s/rad: about 0.3 of critical on the roller's 2.5e-4 kg m^2
+        # N m/rad per roller: the belt's lateral bending, 3.8 N sideways at 11 deg. With 0.05 the mu = 60 elbow's
+        # out-of-plane yaw snapped; 0.25 / 0.3 missed the mu = 30 U-bend more often (docs/sim_physics.md, "Stop 17")
+        stiffness: 0.2
+        damping: 0.005       # N m s/rad: about 0.35 of critical on the roller's 2.5e-4 kg m^2
         limit_deg: 15.0      # above the 11 deg the bends need
         trail: 0.010         # m, pivot ahead of the roller centre: the sideways force steers the roller
         fork_mass: 0.01      # kg
-        # Where the sideways force acts: `contact`, at the sphere's contact, which slides +-5.7 mm along an end
-        # roller on a bend's outer wall (the front's lever 3.9 mm, the rear's 16 mm); `foot`, under the roller
-        # centre (every lever = trail: mpc3_sim/caster_lever.py). foot mends the mu = 0 / 30 elbows; with the
-        # solver run to a residual of 1e-6 the mu = 60 elbow holds in some runs, not all, and the mu = 30
-        # U-bend misses 1.5 % in every one (docs/sim_physics.md, "What a converged solver does")
-        lever: contact
+        # Where the sideways force acts: `foot`, under the roller centre (every lever = trail, as on a belt:
+        # mpc3_sim/caster_lever.py); `contact`, at the sphere's contact, which slides +-5.7 mm along an end
+        # roller on a bend's outer wall (the front's lever 3.9 mm, the rear's 16 mm: unequal, they steer the
+        # body out of the bend plane; docs/sim_physics.md, "What a converged solver does")
+        lever: foot
   wall_friction: 1.0         # steel pipe wall outside the network's friction patches

@@ -67,7 +67,7 @@ def _write(tmp_path, mutate):
     (lambda d: d["module"]["track"].update(lateral_friction_ratio=0.3), "robot.module.track", "not both"),
     (lambda d: d["module"]["track"].update(roller_radius=0.035), "robot.module.track", "must equal sprocket_radius"),
     (lambda d: d["module"]["track"].update(cornering=None), "robot.module.track", "or neither"),
-    (lambda d: d["module"]["track"]["cornering"].update(min_ratio=0.7), "robot.module.track.cornering",
+    (lambda d: d["module"]["track"]["cornering"].update(min_ratio=0.8), "robot.module.track.cornering",
      "must not exceed max_ratio"),
     (lambda d: d["module"]["track"]["cornering"].update(stiffness=0.0), "robot.module.track.cornering.stiffness",
      "greater than 0"),

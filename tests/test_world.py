@@ -104,11 +104,13 @@ def test_vertical_climb_track_speeds_and_traction(paper):
     with SimWorld(ROBOT, paper, 0.0) as w:
         servo = MeanAngleServo()
         servo.drive(w, 2.0)
-        speeds, ground = [], []
+        speeds, ground, slip = [], [], []
 
         def sample(world):
             speeds.append(world.joint_state().velocity[:3] * 0.04)
-            ground.append([c.ground_speed for c in world.contacts()])
+            contacts = world.contacts()
+            ground.append([c.ground_speed for c in contacts])
+            slip.append([c.slip_velocity_along for c in contacts])
 
         servo.drive(w, 2.0, each=sample)
         mean = np.mean(speeds, axis=0)
@@ -116,6 +118,8 @@ def test_vertical_climb_track_speeds_and_traction(paper):
         # the contact patches move with the tracks (means: a single step's ground speed is +-5 mm/s noisy); with
         # the grip across following the slip angle (cornering) a climbing track creeps back 0.2-0.3 mm/s
         assert np.mean(ground, axis=0) == pytest.approx(mean, rel=0.015)
+        # the slip itself: a single step's is up to +-4 mm/s (the solver's contact velocity); its mean is the creep
+        assert np.all(np.abs(np.mean(slip, axis=0)) < 5e-4), np.mean(slip, axis=0)
         pr = w.progress()
         assert pr.s == pytest.approx(0.1 + 4.0 * V_TRACK, abs=0.01)
         assert pr.offset < 1e-3
@@ -128,7 +132,6 @@ def test_vertical_climb_track_speeds_and_traction(paper):
         for i, c in enumerate(contacts):
             q = js.position[w.joint_names.index(f"module_{'abc'[i]}_slide")]
             assert c.normal_force == pytest.approx(s.pretension + s.stiffness * q, rel=0.1)
-            assert abs(c.slip_velocity_along) < 2e-3
             assert np.allclose(c.frame.T @ c.frame, np.eye(3), atol=1e-9)
             # z of the contact frame points from the wall toward the axis
             f = paper.frame_at(pr.s)
@@ -300,9 +303,11 @@ def test_the_foot_lever_moves_each_casters_sideways_force_under_its_centre(paper
         for _ in range(10):
             expected = expected_lever_torques(w)
             servo.drive(w, 1.0 / 240.0)
-            assert w.caster_lever_torques() == pytest.approx(expected, rel=1e-6, abs=1e-9)
+            # rel 1e-5: the world reads the rollers' frames recomputed (with their velocities), the test Bullet's
+            # cached ones; the lever is a difference of positions 40 mm apart, so their last digits differ
+            assert w.caster_lever_torques() == pytest.approx(expected, rel=1e-5, abs=1e-8)
         # B's casters push sideways at up to several newtons, their contacts mm off the centre
         assert np.abs(w.caster_lever_torques()[1]).max() > 1e-4
-    with SimWorld(ROBOT, paper, 60.0, start_s=0.85) as w:
+    with SimWorld(with_lever("contact", cornering), paper, 60.0, start_s=0.85) as w:
         MeanAngleServo().drive(w, 0.2)
         assert np.all(w.caster_lever_torques() == 0.0)

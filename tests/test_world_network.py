@@ -51,27 +51,14 @@ def _ensemble_speeds(mu_deg: float, measured: bool) -> list[tuple[int, str, np.n
             for j, (idx, kind, *_rest) in enumerate(per_run[0])]
 
 
-@pytest.mark.parametrize("mu_deg", [
-    0.0,
-    30.0,
-    pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="the elbow: A -2.9 / B +1.2 / C +1.2 % off Kim (five-run ensemble), from the body's out-of-plane yaw"
-               " snapping by about 80 mrad inside the steady part, see docs/sim_physics.md, 'The mu = 60 elbow'")),
-])
+@pytest.mark.parametrize("mu_deg", [0.0, 30.0, 60.0])
 def test_track_speeds_match_kim_in_the_bends(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=False):
         tol = 0.01 if kind == "straight" else 0.015
         assert measured == pytest.approx(theory, rel=tol), f"section {idx}"
 
 
-@pytest.mark.parametrize("mu_deg", [
-    0.0,
-    pytest.param(30.0, marks=pytest.mark.xfail(
-        reason="elbow: the body turns 0.9 deg about the axis (30 -> 30.9 deg) while its tracks keep near the speeds of"
-               " the commanded mu (C +1.3 % there, +1.8 % at the body's measured mu), see docs/sim_physics.md")),
-    pytest.param(60.0, marks=pytest.mark.xfail(
-        reason="elbow: the out-of-plane yaw's snap, A -3.0 % at the measured mu (B +1.2 %), see docs/sim_physics.md")),
-])
+@pytest.mark.parametrize("mu_deg", [0.0, 30.0, 60.0])
 def test_track_speeds_match_kim_at_the_measured_orientation_and_speed(mu_deg):
     for idx, kind, measured, theory in _ensemble_speeds(mu_deg, measured=True):
         tol = 0.01 if kind == "straight" else 0.015

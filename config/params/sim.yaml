@@ -9,8 +9,8 @@ mpc3_sim:
     mode: lockstep                        # lockstep | realtime (read-only at run time)
     physics_rate_hz: 240.0                # Hz, physics step 1/rate (read-only at run time)
     control_rate_hz: 30.0                 # Hz, /clock + /joint_states + torque replies; divides physics_rate_hz
-    solver_iterations: 100                # PyBullet solver iterations (read-only at run time)
-    solver_residual_threshold: 1.0e-4     # the solver stops early below this residual (read-only)
+    solver_iterations: 80                 # PyBullet solver iterations (read-only at run time)
+    solver_residual_threshold: 1.0e-6     # the solver stops early below this residual (read-only)
     contact_processing_threshold: 3.0e-5  # m: speculative contacts farther out are not solved (read-only)
     real_time_factor: 1.0                 # realtime mode: sim s per wall s (changeable)
     torque_timeout: 0.25                  # s wall: lockstep wait per step / realtime torque age, then limp

@@ -32,8 +32,8 @@ RATIO_RESOLUTION = 0.01  # a roller's friction ratio across is sent to Bullet wh
 @dataclass(frozen=True)
 class WorldSettings:
     physics_rate_hz: float = 240.0     # physics step 1/rate
-    solver_iterations: int = 100
-    solver_residual_threshold: float = 1e-4   # the solver stops before solver_iterations below this residual
+    solver_iterations: int = 80
+    solver_residual_threshold: float = 1e-6   # the solver stops before solver_iterations below this residual
     gravity: float = 9.81              # m/s^2, along -z of the world
     wall_facets: int = 48              # polygon sides of the wall mesh
     wall_ring_step: float = 0.02       # m, ring spacing in straights (and the upper bound in bends)
