@@ -4,25 +4,13 @@ from __future__ import annotations
 
 import conftest
 import pytest
-
-
-class FakeClock:
-    """monotonic() for conftest; each spin advances it instead of waiting."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def monotonic(self) -> float:
-        return self.now
-
-    def spin(self, timeout: float) -> None:
-        self.now += timeout
+from fake_clock import FakeWallClock
 
 
 @pytest.fixture
-def clock(monkeypatch) -> FakeClock:
-    fake = FakeClock()
-    monkeypatch.setattr(conftest.time, "monotonic", fake.monotonic)
+def clock(monkeypatch) -> FakeWallClock:
+    fake = FakeWallClock()
+    monkeypatch.setattr(conftest.time, "monotonic", fake)
     return fake
 
 

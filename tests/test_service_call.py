@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from fake_clock import FakeWallClock
 from mpc3_monitor.service_call import ServiceCallError, call_service
 
 
@@ -32,19 +33,6 @@ class LossyClient:
     def call_async(self, request):
         self.sent.append(request)
         return FakeFuture(f"answer to request {len(self.sent)}" if len(self.sent) > self.lost else None)
-
-
-class FakeWallClock:
-    """The wall clock of the call, advanced only by its spin: the test waits on no real time."""
-
-    def __init__(self):
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-    def spin(self, seconds: float) -> None:
-        self.now += seconds
 
 
 def test_an_answered_request_is_sent_once():
