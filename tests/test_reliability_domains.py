@@ -7,7 +7,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import next_domain_id, wait_for
+from conftest import next_domain_id, publish_until, wait_for
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -88,14 +88,17 @@ def test_parallel_runs_on_different_domains_do_not_see_each_other(node_env, ros_
             wait_for(lambda: "mpc3_differential" in a.node.get_node_names(), 30.0, spin_both, "the node name on A")
             assert [n for n in a.node.get_node_names() if n == "mpc3_differential"] == ["mpc3_differential"]
             # Domain A is stepped 50 times, B never: only A gets answers, and only its own stamps.
+            sent: list[int] = []
             for k in range(1, 51):
-                a.joint_state(k * 1000)
-                wait_for(lambda k=k: len(a.replies) >= k, 10.0, spin_both, f"reply {k} on domain A")
+                publish_until(lambda k=k: (a.joint_state(k * 1000), sent.append(k * 1000)),
+                              lambda k=k: k * 1000 in a.replies, 10.0, spin_both, f"reply {k} on domain A")
             wait_for(lambda: "ood3" in a.drivetrains and "rigid" in b.drivetrains and b.steps and a.steps
                      and a.steps[-1] >= 50, 15.0, spin_both, "diagnostics of both")
             for _ in range(20):
                 spin_both(None)
-            assert a.replies == [k * 1000 for k in range(1, 51)]
+            # each stamp answered, in order, never more often than it was sent (publish_until may resend one)
+            assert sorted(set(a.replies)) == [k * 1000 for k in range(1, 51)] and a.replies == sorted(a.replies)
+            assert all(a.replies.count(stamp) <= sent.count(stamp) for stamp in set(a.replies))
             assert b.replies == []
             assert a.drivetrains == {"ood3"} and b.drivetrains == {"rigid"}
             assert set(b.steps) == {0}

@@ -25,9 +25,13 @@ def stamp_ns(stamp) -> int:
 
 
 class Replier:
-    """Answers every /joint_states with `law(n_replied) -> 3 torques` (None: no reply) and records topics."""
+    """Answers every /joint_states with `law(n_replied) -> 3 torques` (None: no reply) and records topics.
 
-    def __init__(self, context, law=lambda n: (0.0, 0.0, 0.0), armed: bool = True):
+    A state sent again with the same stamp (the sim resends its first one until answered) is answered again with
+    the same torques and kept once in `joints` (counted in `repeats`). `lose_first` drops that many states
+    unanswered, as a reply lost in discovery would be."""
+
+    def __init__(self, context, law=lambda n: (0.0, 0.0, 0.0), armed: bool = True, lose_first: int = 0):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import TwistStamped, WrenchStamped
@@ -53,6 +57,9 @@ class Replier:
             self.arm()
         self.joints: list = []
         self.replied = 0
+        self.repeats = 0
+        self.lose = lose_first
+        self.answered_ns: int | None = None
         self.topics: dict[str, list] = {}
         self.joint_sub = self.node.create_subscription(JointState, "/joint_states", self._on_joints, deep)
         for topic, kind, qos in (("/clock", Clock, deep), ("/odom", Odometry, deep),
@@ -74,12 +81,23 @@ class Replier:
         self.pub = self.node.create_publisher(self.JointState, "/mpc3/track_torque_command", 10)
 
     def _on_joints(self, msg) -> None:
-        self.joints.append(msg)
-        torques = self.law(self.replied)
+        repeat = bool(self.joints) and stamp_ns(self.joints[-1].header.stamp) == stamp_ns(msg.header.stamp)
+        if repeat:
+            self.repeats += 1
+        else:
+            self.joints.append(msg)
+        if self.lose > 0:
+            self.lose -= 1
+            return
+        again = stamp_ns(msg.header.stamp) == self.answered_ns    # answered already: the same torques
+        n = self.replied - 1 if again else self.replied
+        torques = self.law(n)
         if torques is None or self.pub is None:
             return
         self.pub.publish(self.JointState(header=msg.header, name=list(TRACKS), effort=[float(t) for t in torques]))
-        self.replied += 1
+        if not again:
+            self.replied += 1
+            self.answered_ns = stamp_ns(msg.header.stamp)
 
     def matched(self) -> bool:
         """This node's own side of the lockstep is connected: the sim's /joint_states reach it and its torque
@@ -224,6 +242,28 @@ def test_limp_on_timeout_keeps_stepping(node_env, tmp_path, rclpy_context):
             r.close()
         assert sim.stop(signal.SIGTERM) == 0
         assert "stepping limp" in sim.log()
+
+
+def test_a_lost_first_reply_is_recovered_by_resending_the_first_state(node_env, tmp_path, rclpy_context):
+    """Discovery is per side: the sim can see the differential's torque writer before that writer reaches the
+    sim, and the first reply is then lost. The sim sends its first state again until it is answered, so the run
+    starts on commanded torques, not with a limp step."""
+    with start_sim(node_env, tmp_path, torque_timeout=5.0) as sim:
+        r = Replier(rclpy_context, law=lambda n: (1.0, 1.0, 1.0), lose_first=2)
+        try:
+            r.wait(lambda: len(r.joints) >= 30, what="30 joint states")
+            r.wait(lambda: r.topics["/diagnostics"] and int(r.last_diagnostics()["steps"]) >= 20,
+                   what="diagnostics after 20 steps")
+            diag = r.last_diagnostics()
+            assert int(diag["first_state_resends"]) >= 2 and r.repeats >= 2
+            assert diag["torque_timeouts"] == "0" and diag["limp_steps"] == "0" and diag["stale_replies"] == "0"
+            js = [stamp_ns(m.header.stamp) for m in r.joints[:30]]
+            start = STEP_NS.index(js[0])
+            assert js == STEP_NS[start:start + 30]          # consecutive steps, none lost or repeated in between
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0
+        assert "stepping limp" not in sim.log() and "stale" not in sim.log()
 
 
 def test_pause_resume_reset(node_env, tmp_path, rclpy_context):

@@ -56,6 +56,10 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
 WARN_PERIOD = 2.0          # s wall, between two warnings of one kind
 DIAGNOSTICS_PERIOD = 1.0   # s wall
 IDLE_SPIN = 0.05           # s wall, executor wait while holding or paused
+# s wall: the first state after arming is sent again this often until it is answered. Discovery is per side: the
+# sim sees the differential's torque writer before that writer has matched the sim's reader, and a reply
+# written into that gap is lost (volatile). The differential answers a repeated stamp with dt = 0.
+FIRST_REPLY_RESEND = 0.05
 CENTRELINE_STEP = 0.01     # m between centreline marker points
 
 
@@ -69,6 +73,7 @@ class Counters:
     timeouts: int = 0           # lockstep replies that did not come in time / realtime torques too old
     refused: int = 0            # torque commands refused (non-finite, malformed)
     limp_steps: int = 0         # control steps run with zero torque
+    first_state_resends: int = 0  # the first state after arming sent again (its reply lost in discovery)
 
 
 def build_world(params: SimParams) -> Any:
@@ -104,6 +109,8 @@ class SimNode(Node):
         self.finished = False
         self.stop_requested = False
         self.armed = False                   # a torque publisher has matched at least once (lockstep)
+        self.first_reply_pending = False     # the first state after arming: resent until answered
+        self.resent_ns: int | None = None    # its stamp, once resent (a late second answer is no stale reply)
         self.live = False                    # the last control step ran on commanded torques
         self.published_ns: int | None = None  # stamp of the state published and awaiting its step
         self.inbox = ReplyInbox()
@@ -198,6 +205,8 @@ class SimNode(Node):
             self._warn("clamp", f"torque command: {list(parsed.clamped)} clamped to "
                                 f"+-{self.params.max_track_torque:g} N m")
         if self.params.mode == "lockstep":
+            if stamp_ns == self.resent_ns and stamp_ns != self.inbox.expected_ns:
+                return    # a second answer to the resent first state, after the first answer was taken
             if not self.inbox.offer(stamp_ns, torques) and self.inbox.expected_ns is not None:
                 self._warn("stale", f"stale torque reply for t = {stamp_ns * 1e-9:.6f} s ignored "
                                     f"(waiting for t = {self.inbox.expected_ns * 1e-9:.6f} s)")
@@ -359,15 +368,26 @@ class SimNode(Node):
                 return
         epoch = self.epoch
         while not self.inbox.answered:
-            remaining = self.params.torque_timeout - (time.monotonic() - self.wait_started)
+            now = time.monotonic()
+            remaining = self.params.torque_timeout - (now - self.wait_started)
             if remaining <= 0.0:
                 self.count.timeouts += 1
                 self._warn("timeout", f"no torque reply for t = {self.published_ns * 1e-9:.6f} s within "
                                       f"{self.params.torque_timeout:g} s: stepping limp")
                 break
+            if self.first_reply_pending:
+                resend_in = self.joints_published_at + FIRST_REPLY_RESEND - now
+                if resend_in <= 0.0:
+                    self.joints_published_at = now
+                    self.pub_joints.publish(self.msg_joints.msg)
+                    self.resent_ns = self.published_ns
+                    self.count.first_state_resends += 1
+                    continue
+                remaining = min(remaining, resend_in)
             self._spin(remaining)
             if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
                 return    # reset: start over at t = 0; paused: the reply (if any) waits in the inbox
+        self.first_reply_pending = False      # only the first state: by its timeout discovery is long done
         if self.inbox.answered:
             self.round_trips.record(time.monotonic() - self.joints_published_at)
         self._step(self.inbox.torques)
@@ -376,6 +396,7 @@ class SimNode(Node):
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
             self.armed = True
+            self.first_reply_pending = True
             self.stepping.start()
             self.get_logger().info("torque publisher matched: stepping in lockstep")
         return self.armed
@@ -416,6 +437,7 @@ class SimNode(Node):
             "real_time_factor_achieved": self.achieved_factor, "steps": self.count.steps,
             "physics_steps": self.world.step_count, "torque_timeouts": self.count.timeouts,
             "limp_steps": self.count.limp_steps, "refused_commands": self.count.refused,
+            "first_state_resends": self.count.first_state_resends,
             "stale_replies": self.inbox.stale, "torques_live": self.live, "finished": self.finished,
             "realtime_overruns": self.pacer.overruns,
             "lockstep_round_trip_median_us": self.round_trips.percentile_us(50),
