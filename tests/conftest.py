@@ -140,3 +140,24 @@ def publish_until(publish: Callable[[], None], condition: Callable[[], bool], ti
             spin(0.05)
         else:
             return
+
+
+DIFFERENTIAL_DIAGNOSTICS = "mpc3_differential: drivetrain"
+
+
+def differential_got_a_command(diagnostics: list) -> bool:
+    """Whether any of these /diagnostics arrays shows that mpc3_differential received a motor command (followed,
+    clamped or refused): before the first one it reports a command age of "never" and nothing refused or clamped.
+
+    A harness sends its first command with `publish_until` on this: the command writer's match is one-sided
+    as well (see publish_until), and a first command lost in that gap would leave a test waiting on a motor
+    that never got it. Later commands on the same writer are sent once."""
+    for array in diagnostics:
+        for status in array.status:
+            if status.name != DIFFERENTIAL_DIAGNOSTICS:
+                continue
+            values = {kv.key: kv.value for kv in status.values}
+            if (values.get("command age (s)", "never") != "never" or values.get("commands refused", "0") != "0"
+                    or values.get("commands clamped", "0") != "0"):
+                return True
+    return False

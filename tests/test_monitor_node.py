@@ -36,9 +36,12 @@ class FakePeers:
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Float64, Float64MultiArray, String
 
-        # Deep history: the test counts every message, so none may be overwritten before it is acknowledged.
+        # The tests count every message in the bag, so none may be lost: a deep history, so none is overwritten
+        # before it is acknowledged, and transient local, so the monitor's recorder (which subscribes with the
+        # offered durability) also gets what was sent while only our side had matched it. DDS discovery is one
+        # match per side, and a volatile reader drops what came before its own (conftest.publish_until).
         stream = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
-                            durability=DurabilityPolicy.VOLATILE)
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
         latched = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.node = rclpy.create_node("fake_peers", context=context)

@@ -1,4 +1,4 @@
-"""The tests' resend helper: a request lost in the discovery gap is sent again until it is answered."""
+"""The tests' resend helpers: a request lost in the discovery gap is sent again until it is answered."""
 
 from __future__ import annotations
 
@@ -40,3 +40,30 @@ def test_never_answered_fails_at_the_timeout_naming_what_it_waited_for(clock):
         conftest.publish_until(lambda: sent.append(clock.now), lambda: False, 5.0, clock.spin,
                                "the reply to stamp 7", resend=2.0)
     assert len(sent) == 3 and clock.now == pytest.approx(5.0, abs=0.06)
+
+
+def _drivetrain_diagnostics(name: str = conftest.DIFFERENTIAL_DIAGNOSTICS, **values: str):
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    pairs = {"command (rad/s)": "0", "command age (s)": "never", "commands refused": "0",
+             "commands clamped": "0", **values}
+    status = DiagnosticStatus(name=name, values=[KeyValue(key=k, value=v) for k, v in pairs.items()])
+    return DiagnosticArray(status=[status])
+
+
+@pytest.mark.parametrize(("values", "got"), [
+    ({}, False),                                                   # as the node starts: no command yet
+    ({"command age (s)": "0.004", "command (rad/s)": "12.566"}, True),
+    ({"commands refused": "1"}, True),                             # a NaN first: refused, age still never
+    ({"commands clamped": "1", "command age (s)": "0.001"}, True),
+])
+def test_the_first_command_is_seen_arrived_in_the_differentials_diagnostics(values, got):
+    assert conftest.differential_got_a_command([_drivetrain_diagnostics(**values)]) is got
+
+
+def test_only_the_differentials_own_status_counts():
+    other = _drivetrain_diagnostics(name="mpc3_monitor: differential", **{"command age (s)": "0.1"})
+    assert not conftest.differential_got_a_command([])
+    assert not conftest.differential_got_a_command([other, _drivetrain_diagnostics()])
+    assert conftest.differential_got_a_command([other, _drivetrain_diagnostics(), _drivetrain_diagnostics(
+        **{"command age (s)": "0.2"})])

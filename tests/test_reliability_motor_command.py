@@ -14,7 +14,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import publish_until, wait_for
+from conftest import differential_got_a_command, publish_until, wait_for
 from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
@@ -79,7 +79,16 @@ class FakeSim:
         assert proc.proc.poll() is None, proc.log()
 
     def command(self, value: float, publisher: int = 0) -> None:
-        self.cmd_pubs[publisher].publish(self.Float64(data=value))
+        """Publish a motor command; the first of the test again every 2 s until the node's diagnostics show a
+        command arrived (a repeated bad value is counted twice: no test counts the first one)."""
+        def send() -> None:
+            self.cmd_pubs[publisher].publish(self.Float64(data=value))
+
+        if differential_got_a_command(self.diagnostics):
+            send()
+        else:
+            publish_until(send, lambda: differential_got_a_command(self.diagnostics), 10.0, self.spin,
+                          "the first motor command to reach the node")
 
     def step(self, track_speed: float = 0.0):
         """One joint state with all three tracks at `track_speed` (rad/s); returns (torque reply, motor state)."""

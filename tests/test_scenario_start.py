@@ -1,5 +1,6 @@
 """The runner resumes the sim only once the differential will get the motor command (command_delivered) and has
-reported the first one taken (command_taken): a constant-command run then repeats bit for bit."""
+reported the first one taken (command_taken), sending it again until it is (resending): a constant-command run
+then repeats bit for bit."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from mpc3_monitor.scenario import (
     command_delivered,
     command_taken,
     recording_settled,
+    resending,
     run_scenario,
 )
 from mpc3_sim.config import config_dir
@@ -50,6 +52,27 @@ def test_the_first_command_counts_once_the_differential_reports_it():
     assert not command_taken({})                                   # no diagnostics from the differential yet
     assert not command_taken({"command (rad/s)": "0", "command age (s)": "never"})
     assert command_taken({"command (rad/s)": "12.5664", "command age (s)": "0.002"})
+
+
+def test_the_first_command_is_sent_again_each_period_until_it_is_taken():
+    now = [0.0]
+    sent: list[float] = []
+    taken = [False]
+    condition = resending(lambda: sent.append(now[0]), lambda: taken[0], 1.0, clock=lambda: now[0])
+    while now[0] < 2.5:                     # lost twice: sent at 0, 1 and 2 s, polled every 50 ms
+        assert not condition()
+        now[0] += 0.05
+    assert sent == pytest.approx([0.0, 1.0, 2.0], abs=0.051)
+    taken[0] = True                         # the differential reports it: no more sends
+    assert condition() and condition()
+    assert len(sent) == 3
+
+
+def test_a_command_taken_at_once_is_sent_once():
+    sent: list[int] = []
+    condition = resending(lambda: sent.append(1), lambda: bool(sent), 1.0, clock=lambda: 0.0)
+    assert not condition() and condition()
+    assert sent == [1]
 
 
 def joint_states(bag, until: float) -> list[bytes]:

@@ -98,6 +98,7 @@ DIFFERENTIAL_NODE = "mpc3_differential"   # node name, and the hardware_id of it
 RECORDER_STATUS = "mpc3_monitor: recorder"   # the monitor's diagnostics status with its per-topic counts
 SETTLE_TOPICS = ("/joint_states", "/mpc3/progress")   # what the analysis reads every step of
 RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
+FIRST_COMMAND_RESEND = 1.0   # s wall between two sends of the first motor command until the differential reports it
 # Topics the recorder must have subscribed before the sim takes its first step.
 RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
                   "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
@@ -237,6 +238,24 @@ def command_taken(status: dict[str, str]) -> bool:
     return status.get("command age (s)", "never") != "never"
 
 
+def resending(send: Callable[[], None], done: Callable[[], bool], period: float,
+              clock: Callable[[], float] = time.monotonic) -> Callable[[], bool]:
+    """A condition for a wait loop: true once `done()`; until then each call sends (`send()`) when `period` s
+    have passed since the last send (the first call sends at once)."""
+    last: list[float] = []
+
+    def condition() -> bool:
+        if done():
+            return True
+        now = clock()
+        if not last or now - last[0] >= period:
+            send()
+            last[:] = [now]
+        return False
+
+    return condition
+
+
 def command_delivered(node, command_pub) -> bool:
     """True once the differential subscribes to the motor command and this publisher has matched every
     subscriber the graph shows (discovery can take seconds on a loaded machine: a command sent before the match
@@ -267,8 +286,11 @@ def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout:
     if command_pub is not None:
         wait(lambda: command_delivered(node, command_pub), f"the differential did not subscribe to {COMMAND_TOPIC}")
     if first_command is not None and status is not None:
-        first_command()
-        wait(lambda: command_taken(status()), f"the differential did not report the first {COMMAND_TOPIC}")
+        # Discovery matches each side on its own: a command sent while only this side has matched is dropped by
+        # the differential's volatile reader. So it goes again until the differential reports it (the same
+        # t = 0 value each time: following it twice changes nothing).
+        wait(resending(first_command, lambda: command_taken(status()), FIRST_COMMAND_RESEND),
+             f"the differential did not report the first {COMMAND_TOPIC}")
     resume_sim(node, spin, timeout=30.0)
 
 
