@@ -27,6 +27,7 @@ sys.path.insert(0, str(REPO / "tests"))
 
 from mpc3_monitor.discovery_profile import PROFILES_VAR, quick_discovery_profile  # noqa: E402
 from mpc3_monitor.ros2run import workspace_env  # noqa: E402
+from mpc3_monitor.scenario import command_taken, resending  # noqa: E402
 
 # This process's own participants (the tests' observer nodes, an in-process scenario runner) announce themselves
 # every 0.5 s, as the runner's do; set before any rclpy context, since Fast DDS reads the profile once. The node
@@ -127,37 +128,33 @@ def publish_until(publish: Callable[[], None], condition: Callable[[], bool], ti
     counts closes the gap on one side only, so a request that must be answered is repeated until it is; the
     node under test answers a repeated stamp again with dt = 0, for which it integrates nothing.
     """
-    deadline = time.monotonic() + timeout
-    while True:
-        publish()
-        again = time.monotonic() + resend
-        while not condition():
-            now = time.monotonic()
-            if now > deadline:
-                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-            if now > again:
-                break
-            spin(0.05)
-        else:
-            return
+    wait_for(resending(publish, condition, resend, clock=time.monotonic), timeout, spin, what)
 
 
 DIFFERENTIAL_DIAGNOSTICS = "mpc3_differential: drivetrain"
 
 
 def differential_got_a_command(diagnostics: list) -> bool:
-    """Whether any of these /diagnostics arrays shows that mpc3_differential received a motor command (followed,
-    clamped or refused): before the first one it reports a command age of "never" and nothing refused or clamped.
-
-    A harness sends its first command with `publish_until` on this: the command writer's match is one-sided
-    as well (see publish_until), and a first command lost in that gap would leave a test waiting on a motor
-    that never got it. Later commands on the same writer are sent once."""
+    """Whether any of these /diagnostics arrays shows that mpc3_differential received a motor command: taken
+    (the runner's own test, scenario.command_taken), or clamped or refused, which leave the age at "never"."""
     for array in diagnostics:
         for status in array.status:
             if status.name != DIFFERENTIAL_DIAGNOSTICS:
                 continue
             values = {kv.key: kv.value for kv in status.values}
-            if (values.get("command age (s)", "never") != "never" or values.get("commands refused", "0") != "0"
+            if (command_taken(values) or values.get("commands refused", "0") != "0"
                     or values.get("commands clamped", "0") != "0"):
                 return True
     return False
+
+
+def send_command(send: Callable[[], None], diagnostics: list, spin: Callable[[float], None]) -> None:
+    """A harness's motor command: `send()` once, or, until the node has reported a command (`diagnostics`, the
+    /diagnostics arrays received so far), again every 2 s until it does. The command writer's match is one-sided
+    as well (see publish_until), and a first command lost in that gap would leave a test waiting on a motor that
+    never got it; later commands on the same writer are sent once."""
+    if differential_got_a_command(diagnostics):
+        send()
+    else:
+        publish_until(send, lambda: differential_got_a_command(diagnostics), 10.0, spin,
+                      "the first motor command to reach the node")

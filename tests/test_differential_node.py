@@ -8,7 +8,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import differential_got_a_command, publish_until, wait_for
+from conftest import publish_until, send_command, wait_for
 from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
@@ -77,14 +77,7 @@ class Harness:
 
     def command(self, value: float) -> None:
         """Publish a motor command; the first one again every 2 s until the node's diagnostics show it arrived."""
-        def send() -> None:
-            self.cmd_pub.publish(self.Float64(data=value))
-
-        if differential_got_a_command(self.diagnostics):
-            send()
-        else:
-            publish_until(send, lambda: differential_got_a_command(self.diagnostics), 10.0, self.spin,
-                          "the first motor command to reach the node")
+        send_command(lambda: self.cmd_pub.publish(self.Float64(data=value)), self.diagnostics, self.spin)
 
     def joint_state(self, speeds, stamp_ns: int, names=None):
         msg = self.JointState(name=list(names if names is not None else [*OTHER_JOINTS[:4], *TRACKS,

@@ -14,7 +14,7 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import differential_got_a_command, publish_until, wait_for
+from conftest import DIFFERENTIAL_DIAGNOSTICS, publish_until, send_command, wait_for
 from mpc3_monitor.service_call import call_service
 from nodeproc import NodeProcess
 
@@ -26,7 +26,6 @@ K, J = 20.0, 2.0             # the shipped params file's gear ratios
 TORQUE_LIMIT = 0.25          # N m, motor_torque_limit in the shipped params file
 MAX_SPEED = 20.0             # rad/s, max_speed in the shipped params file
 WARN_PERIOD = 5.0            # s, the node's documented warning period
-DIAG = "mpc3_differential: drivetrain"
 
 pytestmark = pytest.mark.ros
 
@@ -81,14 +80,7 @@ class FakeSim:
     def command(self, value: float, publisher: int = 0) -> None:
         """Publish a motor command; the first of the test again every 2 s until the node's diagnostics show a
         command arrived (a repeated bad value is counted twice: no test counts the first one)."""
-        def send() -> None:
-            self.cmd_pubs[publisher].publish(self.Float64(data=value))
-
-        if differential_got_a_command(self.diagnostics):
-            send()
-        else:
-            publish_until(send, lambda: differential_got_a_command(self.diagnostics), 10.0, self.spin,
-                          "the first motor command to reach the node")
+        send_command(lambda: self.cmd_pubs[publisher].publish(self.Float64(data=value)), self.diagnostics, self.spin)
 
     def step(self, track_speed: float = 0.0):
         """One joint state with all three tracks at `track_speed` (rad/s); returns (torque reply, motor state)."""
@@ -106,7 +98,7 @@ class FakeSim:
     def diag_values(self) -> dict[str, str] | None:
         for array in reversed(self.diagnostics):
             for status in array.status:
-                if status.name == DIAG:
+                if status.name == DIFFERENTIAL_DIAGNOSTICS:
                     return {kv.key: kv.value for kv in status.values}
         return None
 
