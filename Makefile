@@ -12,7 +12,7 @@ SCENARIO ?= config/scenarios/paper_mu0.yaml
 SWEEP_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: setup build demo sweep test test-slow fuzz lint bench clean
+.PHONY: setup build demo sweep test test-slow fuzz lint bench docs clean
 
 setup: $(BUILT)
 
@@ -29,8 +29,8 @@ $(BUILT): $(INSTALLED) $(SOURCES)
 
 build: $(BUILT)
 
-# `ros2 run mpc3_monitor scenario ...` without the ros2 CLI: the installed executable, workspace sourced.
-RUN := source $(WS)/install/setup.bash && $(WS)/install/mpc3_monitor/lib/mpc3_monitor
+# `ros2 run mpc3_bringup scenario ...` without the ros2 CLI: the installed executable, workspace sourced.
+RUN := source $(WS)/install/setup.bash && $(WS)/install/mpc3_bringup/lib/mpc3_bringup
 
 demo: $(BUILT)
 	$(RUN)/scenario $(SCENARIO)
@@ -54,6 +54,10 @@ fuzz: $(INSTALLED)
 
 bench: $(BUILT)
 	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# config/params/*.yaml and docs/ros_api.md, generated from the parameter specs and mpc3_common.interfaces.
+docs: $(BUILT)
+	source $(WS)/install/setup.bash && $(BIN)/python -m mpc3_bringup.api_docs
 
 clean:
 	rm -rf $(WS)/build $(WS)/install $(WS)/log

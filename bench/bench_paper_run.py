@@ -2,7 +2,7 @@
 
 1. Pure physics: SimWorld driven in-process by the ood3 drivetrain, stepped like the nodes (bench/paper_run.py),
    with the sim node's physics settings (config/params/sim.yaml) and the scenario's rates.
-2. The three nodes over DDS in lockstep: `scenario` (mpc3_monitor.scenario.run_scenario) starts sim_node,
+2. The three nodes over DDS in lockstep: `scenario` (mpc3_bringup.scenario.run_scenario) starts sim_node,
    differential_node and monitor_node as `ros2 run` would, records the bag, stops when the robot leaves the pipe.
 
 Prints both real-time factors, their ratio, the lockstep round-trip latency the sim measured (median, p99) and the
@@ -24,8 +24,8 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mpc3_monitor.scenario import run_scenario, scenario_path
-from mpc3_sim.config import load_scenario
+from mpc3_bringup.scenario import run_scenario, scenario_path
+from mpc3_common.config import load_scenario
 from mpc3_sim.sim_params import world_settings_values
 from mpc3_sim.world import WorldSettings
 from paper_run import paper_run

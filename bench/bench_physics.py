@@ -7,7 +7,7 @@ sim seconds, wall seconds and the real-time factor (target >= 8x), and per secti
 its steady part (robot fully inside) against Kim et al. with the targets: straights within 1 %, bends within
 1.5 %: first with the commanded mu and v = 50.27 mm/s (the target), then sample by sample with the measured mu
 (the robot may roll) and v = the mean track speed (the paper's own theory uses the measured v). For each bend
-it also prints the body's heading off the centreline tangent (the lag behind the bend, docs/sim_physics.md) and
+it also prints the body's heading off the centreline tangent (the lag behind the bend, docs/model.md) and
 each front caster's mean yaw against the yaw that rolls its track along its path at the measured mu, and the
 speeds compared with rigid rows of the model's rollers (kinematics.rigid_row_track_speeds: where a straight row
 touches a bend's wall, the body centred and aligned), with how far those rows themselves are off Kim's law.
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--physics-rate", type=float, default=WorldSettings.physics_rate_hz)
     ap.add_argument("--iterations", type=int, default=WorldSettings.solver_iterations)
     ap.add_argument("--residual-threshold", type=float, default=WorldSettings.solver_residual_threshold,
-                    help="the solver stops below this residual (default %(default)g; docs/sim_physics.md, "
+                    help="the solver stops below this residual (default %(default)g; docs/model.md, "
                          "'What a converged solver does')")
     ap.add_argument("--contact-processing", type=float, default=WorldSettings.contact_processing_threshold,
                     help="m, contact points farther from the wall stay out of the solver (default %(default)g)")

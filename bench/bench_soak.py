@@ -3,7 +3,7 @@
     python bench/bench_soak.py [--sim-minutes 10] [--network networks/straight.yaml] [--half-period 15]
                                [--install ros2_ws/install] [--out /tmp/soak]
 
-The nodes are started exactly as the scenario runner starts them (mpc3_monitor.scenario.node_commands: the shipped
+The nodes are started exactly as the scenario runner starts them (mpc3_bringup.scenario.node_commands: the shipped
 params files plus the scenario's `-p` values). This script is the user: it sends /mpc3/motor/command, +120 rpm and
 -120 rpm in turns every `--half-period` s of sim time (so the robot climbs up and down the vertical straight pipe
 for as long as the soak lasts), and counts every message of the main topics with its own raw subscriptions.
@@ -35,7 +35,7 @@ W_IN = 12.566370614359172     # rad/s, 120 rpm
 
 
 def soak_scenario(network: str, minutes: float, half_period: float):
-    from mpc3_sim.config.scenario import ScenarioConfig
+    from mpc3_common.config.scenario import ScenarioConfig
 
     total = minutes * 60.0
     points = [{"time": k * half_period, "speed": W_IN if k % 2 == 0 else -W_IN}
@@ -114,7 +114,7 @@ class Counter:
 
 
 def call_pause(counter: Counter, timeout: float = 20.0) -> str:
-    from mpc3_monitor.service_call import ServiceCallError, call_service
+    from mpc3_bringup.service_call import ServiceCallError, call_service
     from std_srvs.srv import Trigger
 
     client = counter.node.create_client(Trigger, "/mpc3_sim/pause")
@@ -156,9 +156,9 @@ def main() -> int:
 
     import psutil
     import rclpy
-    from mpc3_monitor.ros2run import start, workspace_env
-    from mpc3_monitor.scenario import node_commands, wait_until_recorded
-    from mpc3_sim.config.scenario import profile_speed
+    from mpc3_bringup.ros2run import start, workspace_env
+    from mpc3_bringup.scenario import node_commands, wait_until_recorded
+    from mpc3_common.config.scenario import profile_speed
 
     env = workspace_env(args.install) if args.install else dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))

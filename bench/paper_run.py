@@ -35,13 +35,13 @@ for _pkg in ("mpc3_sim", "mpc3_differential"):
     if _src not in sys.path:
         sys.path.insert(0, _src)
 
+from mpc3_common.config import ConfigError, load_network, load_robot  # noqa: E402
+from mpc3_common.config.loader import read_yaml, validation_problems  # noqa: E402
+from mpc3_common.config.robot import RobotConfig  # noqa: E402
+from mpc3_common.geometry import PipeNetwork  # noqa: E402
+from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
-from mpc3_sim.config import ConfigError, load_network, load_robot  # noqa: E402
-from mpc3_sim.config.loader import read_yaml, validation_problems  # noqa: E402
-from mpc3_sim.config.robot import RobotConfig  # noqa: E402
-from mpc3_sim.geometry import PipeNetwork  # noqa: E402
-from mpc3_sim.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
 from mpc3_sim.robot_model import MODULES, roller_offsets, yawed_rollers  # noqa: E402
 from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
 
@@ -277,7 +277,7 @@ def largest_turn(s: np.ndarray, angle: np.ndarray, lo: float, hi: float, span: f
     """(change, s at its start): the largest change of `angle` (rad, one sample per control step at arc lengths
     `s`) over any `span` m of travel inside (lo, hi), signed; None with fewer than two samples there. A body
     that turns by tens of mrad inside a bend's steady part is not steady there: the mu = 60 elbow's out-of-plane
-    yaw (docs/sim_physics.md, "The mu = 60 elbow: a soft yaw that snaps inside the bend")."""
+    yaw (docs/model.md, "The mu = 60 elbow: a soft yaw that snaps inside the bend")."""
     sel = (s > lo) & (s < hi)
     ss, aa = s[sel], angle[sel]
     if len(ss) < 2:

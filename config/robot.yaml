@@ -22,7 +22,7 @@ robot:
       # Springs mounted with a pre-tension: N = F0 + k x = 2 + 5600 x 0.005 = 30 N per track (3.7x margin);
       # the upper track keeps about 16 N in horizontal pipe (measured, mu = 60); 91.6 N at the 16 mm stop.
       # k = 5.6 N/mm, not softer: the sag moves every track's contact round the pipe off its module's angle,
-      # 3.7 mm (1.5 deg) at 2.8 N/mm, and with it the bend speeds (docs/sim_physics.md, "Stop 17"). Not much
+      # 3.7 mm (1.5 deg) at 2.8 N/mm, and with it the bend speeds (docs/model.md, "Springs and preload"). Not much
       # stiffer: a stiff spring amplifies the contact-force error (pybullet-notes: 20 N/mm gave 8 %).
       stiffness: 5600.0
       pretension: 2.0
@@ -40,7 +40,7 @@ robot:
       sprocket_inertia: 1.0e-3
       friction: 0.9          # rubber track pad; Bullet multiplies it by the wall's
       # Friction across the track (along the roller axle): a rubber track's cornering force, C_alpha x slip
-      # angle up to its grip (mpc3_sim/cornering.py, docs/sim_physics.md "Cornering friction"). A fixed ratio
+      # angle up to its grip (mpc3_sim/cornering.py, docs/model.md "Cornering friction"). A fixed ratio
       # instead (cornering: null, lateral_friction_ratio: 0.3, optional middle_lateral_friction_ratio) lets the
       # robot roll about its axis in the bends.
       cornering:
@@ -54,7 +54,7 @@ robot:
       # and rear rollers yaw about the radial axis, coupled front = -rear; the middle one sits at the tilt pivot.
       roller_yaw:
         # N m/rad per roller: the belt's lateral bending, 3.8 N sideways at 11 deg. With 0.05 the mu = 60 elbow's
-        # out-of-plane yaw snapped; 0.25 / 0.3 missed the mu = 30 U-bend more often (docs/sim_physics.md, "Stop 17")
+        # out-of-plane yaw snapped; 0.25 / 0.3 missed the mu = 30 U-bend more often (docs/model.md, "Bend compliance")
         stiffness: 0.2
         damping: 0.005       # N m s/rad: about 0.35 of critical on the roller's 2.5e-4 kg m^2
         limit_deg: 15.0      # above the 11 deg the bends need
@@ -63,6 +63,6 @@ robot:
         # Where the sideways force acts: `foot`, under the roller centre (every lever = trail, as on a belt:
         # mpc3_sim/caster_lever.py); `contact`, at the sphere's contact, which slides +-5.7 mm along an end
         # roller on a bend's outer wall (the front's lever 3.9 mm, the rear's 16 mm: unequal, they steer the
-        # body out of the bend plane; docs/sim_physics.md, "What a converged solver does")
+        # body out of the bend plane; docs/model.md, "Caster lever")
         lever: foot
   wall_friction: 1.0         # steel pipe wall outside the network's friction patches

@@ -72,7 +72,7 @@ def constant_speed_run(network: Any, mu: float, v: float, rate_hz: float = 20.0,
     (default 1: pure rolling). Modules are compressed PRELOAD in straights and PRELOAD + BEND_EXTRA in bends.
     `t_before` s of standing still at the start (speed 0) are prepended.
     """
-    from mpc3_sim.kinematics import theoretical_track_speeds
+    from mpc3_common.kinematics import theoretical_track_speeds
 
     s0, s1 = robot_length / 2.0, network.length - robot_length / 2.0
     duration = (s1 - s0) / v

@@ -21,13 +21,16 @@ settings.register_profile("explore", max_examples=2000, deadline=None, print_blo
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 REPO = Path(__file__).resolve().parents[1]
-for _pkg in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"):
+PACKAGES = ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup")
+# the source tree as PYTHONPATH, for the tests that start a Python process of their own
+SOURCE_PATH = os.pathsep.join(str(REPO / "src" / p) for p in PACKAGES)
+for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup"):
     sys.path.insert(0, str(REPO / "src" / _pkg))
 sys.path.insert(0, str(REPO / "tests"))
 
-from mpc3_monitor.discovery_profile import PROFILES_VAR, quick_discovery_profile  # noqa: E402
-from mpc3_monitor.ros2run import workspace_env  # noqa: E402
-from mpc3_monitor.scenario import command_taken, resending  # noqa: E402
+from mpc3_bringup.discovery_profile import PROFILES_VAR, quick_discovery_profile  # noqa: E402
+from mpc3_bringup.ros2run import workspace_env  # noqa: E402
+from mpc3_bringup.scenario import command_taken, resending  # noqa: E402
 
 # This process's own participants (the tests' observer nodes, an in-process scenario runner) announce themselves
 # every 0.5 s, as the runner's do; set before any rclpy context, since Fast DDS reads the profile once. The node
@@ -52,7 +55,7 @@ def pytest_collection_modifyitems(config, items):
 
 
 def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID no other test of this session (or, very likely, of another session) uses at once."""
+    """A ROS_DOMAIN_ID no other test of this pytest run (or, very likely, of another run) uses at once."""
     return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
 
 

@@ -7,16 +7,17 @@ import signal
 import subprocess
 from pathlib import Path
 
-from mpc3_monitor.ros2run import ros2_run_command, start
+from mpc3_bringup.ros2run import ros2_run_command, start
 
 
 class NodeProcess:
     """One node process started from the installed workspace; use as a context manager."""
 
-    def __init__(self, package: str, executable: str, env: dict[str, str], log_dir: Path, **command_kwargs):
+    def __init__(self, package: str, executable: str, env: dict[str, str], log_dir: Path,
+                 cwd: Path | None = None, **command_kwargs):
         self.argv = ros2_run_command(package, executable, env=env, **command_kwargs)
         self.log_path = Path(log_dir) / f"{executable}.{os.getpid()}.{id(self)}.log"
-        self.proc = start(self.argv, env, self.log_path)
+        self.proc = start(self.argv, env, self.log_path, cwd=cwd)
 
     def log(self) -> str:
         return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""

@@ -12,11 +12,10 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
-from conftest import REPO
+from mpc3_common.config import config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
 from mpc3_monitor.analysis import AnalysisOptions, analyze_bag, analyze_bags
 from mpc3_monitor.analysis.bag_reader import read_bag
-from mpc3_sim.config import config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
 
 from mpc3_monitor import analyze
 
@@ -299,7 +298,9 @@ def test_bad_options(tmp_path, capsys):
 
 
 def test_cli_process_exits_2_without_traceback(tmp_path):
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(str(REPO / "src" / p) for p in ("mpc3_sim", "mpc3_monitor")))
+    from conftest import SOURCE_PATH
+
+    env = dict(os.environ, PYTHONPATH=SOURCE_PATH)
     proc = subprocess.run([sys.executable, "-m", "mpc3_monitor.analyze", str(tmp_path / "none")], env=env,
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2

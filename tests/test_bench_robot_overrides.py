@@ -6,7 +6,7 @@ import sys
 
 import pytest
 from conftest import REPO
-from mpc3_sim.config import ConfigError
+from mpc3_common.config import ConfigError
 
 sys.path.insert(0, str(REPO / "bench"))
 from paper_run import paper_robot

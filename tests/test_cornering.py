@@ -6,7 +6,7 @@ import itertools
 import math
 
 import pytest
-from mpc3_sim.config.robot import CorneringConfig
+from mpc3_common.config.robot import CorneringConfig
 from mpc3_sim.cornering import cornering_ratio, follow, roller_slip, slip_angle
 
 LAW = CorneringConfig(stiffness=12.0, max_ratio=0.6, min_ratio=0.02, time_constant=0.02, min_speed=0.01)

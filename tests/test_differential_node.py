@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from conftest import publish_until, send_command, wait_for
-from mpc3_monitor.service_call import call_service
+from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -272,8 +272,7 @@ def test_diagnostics_name_the_drivetrain(node_env, tmp_path, harness):
     ({"k": -1.0}, "parameter 'k'", "[1, 1000]"),
     ({"drivetrain": "tank"}, "parameter 'drivetrain'", "one of ood3, rigid, mrinspect, predefined"),
     ({"max_acceleration": 0.0}, "parameter 'max_acceleration'", "[0.01, 1e+06] rad/s^2"),
-    ({"drivetrain": "predefined", "network_config": "networks/missing.yaml"}, "parameter 'network_config'",
-     "file not found"),
+    ({"servo_kp": 11.0}, "parameter 'servo_kp'", "[0, 10] N m s/rad"),
 ])
 def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp_path, parameters, needle,
                                                                    allowed):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
-from mpc3_monitor.discovery_profile import PROFILES_VAR, quick_discovery, quick_discovery_profile
+from mpc3_bringup.discovery_profile import PROFILES_VAR, quick_discovery, quick_discovery_profile
 
 NS = {"f": "http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"}
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -17,7 +18,8 @@ from mpc3_differential.drivetrains import (
 )
 from mpc3_differential.motor import PAPER_INPUT_SPEED
 
-DT = 1.0 / 240.0
+DT = 1.0 / 30.0                    # the shipped torque exchange (config/params/sim.yaml control_rate_hz)
+SUB = 20                           # the plant is integrated finer than the drivetrain samples it
 J_TRACK = 1.5e-3                   # kg m^2: 3 rollers x 5e-4
 W_EQUAL = 12 * 2 * math.pi / 60    # 12 rpm
 
@@ -29,28 +31,38 @@ def fake_schedule(s: float, v: float) -> np.ndarray:
     return v * np.array([33.69, 58.51, 58.51]) / 50.24
 
 
+# Tracks in air reflect a third of the robot-on-wall inertia to the input shaft (4.5e-5 against 8e-5 kg m^2):
+# the shipped 30 Hz gains are not stable on that (K_p T / J = 1.8), so the free-track tests, which are about the
+# gear train's split of speed and torque and not about the servo, sample at 240 Hz with the gains for that rate.
+FREE_DT = 1.0 / 240.0
+FREE_GAINS = {"kp": 7.2e-3, "ki": 0.072, "kii": 0.0}
+
+
 def make(name: str, **kw) -> Drivetrain:
     return make_drivetrain(name, DrivetrainParams(**kw), fake_schedule if name == "predefined" else None)
 
 
 def run_free(dt_: Drivetrain, loads, seconds=2.0, held=None, command=PAPER_INPUT_SPEED):
     """Three independent tracks (inertia J_TRACK) with constant load torques; `held` tracks stay still."""
+    dt_.retune(dataclasses.replace(dt_.params, **FREE_GAINS))
     w = np.zeros(3)
-    for n in range(int(seconds / DT)):
-        tau = dt_.step(w.copy(), command, DT if n else 0.0)
-        w = w + (tau - loads) / J_TRACK * DT
+    for n in range(int(seconds / FREE_DT)):
+        tau = dt_.step(w.copy(), command, FREE_DT if n else 0.0)
+        w = w + (tau - loads) / J_TRACK * FREE_DT
         if held is not None:
             w[held] = 0.0
     return w, dt_.torques.copy()
 
 
-def run_on_wall(dt_: Drivetrain, load, seconds=2.0):
-    """Tracks that cannot slip on a straight wall: one common speed, the robot's mass on them."""
+def run_on_wall(dt_: Drivetrain, load, seconds=4.0):
+    """Tracks that cannot slip on a straight wall: one common speed, the robot's mass on them. The worm (k = 20)
+    is self-locking: the load cannot turn the tracks backwards."""
     inertia = 3 * J_TRACK + 2.2 * 0.04 ** 2
     w = 0.0
     for n in range(int(seconds / DT)):
         tau = dt_.step(np.full(3, w), PAPER_INPUT_SPEED, DT if n else 0.0)
-        w += (tau.sum() - load) / inertia * DT
+        for _ in range(SUB):
+            w = max(w + (tau.sum() - load) / inertia * DT / SUB, 0.0)
     return w, dt_.torques.copy()
 
 
@@ -73,11 +85,12 @@ def test_interface(name, speeds, command, dt):
     assert d.motor_state.position == 0.0 and np.all(d.torques == 0.0)
 
 
-def test_unknown_drivetrain_and_missing_schedule_are_refused():
+def test_unknown_drivetrain_and_a_missing_schedule_are_refused():
     with pytest.raises(ValueError, match="unknown drivetrain"):
         make_drivetrain("tank", DrivetrainParams())
-    with pytest.raises(ValueError, match="schedule"):
-        make_drivetrain("predefined", DrivetrainParams())
+    waiting = make_drivetrain("predefined", DrivetrainParams())   # the network comes later, from the sim
+    with pytest.raises(RuntimeError, match="schedule"):
+        waiting.step(np.zeros(3), PAPER_INPUT_SPEED, DT)
 
 
 def test_ood3_equal_loads_run_at_12_rpm_with_equal_torques():
@@ -152,11 +165,11 @@ def test_retune_changes_the_torque_limit():
 
 
 def test_kim_schedule_from_the_network_config():
-    pytest.importorskip("mpc3_sim.geometry")
-    pytest.importorskip("mpc3_sim.kinematics")
+    from mpc3_common.config import load_network, resolve_config_path
+    from mpc3_common.geometry import PipeNetwork
     from mpc3_differential.drivetrains import kim_schedule
 
-    schedule = kim_schedule("networks/paper.yaml", 0.0)
+    schedule = kim_schedule(PipeNetwork.from_config(load_network(resolve_config_path("networks/paper.yaml"))), 0.0)
     v = 0.05027
     assert np.allclose(schedule(0.1, v), v)                       # in the first straight
     in_elbow = schedule(0.55 + 0.3, v)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from mpc3_sim.config import NetworkConfig, config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
+from mpc3_common.config import NetworkConfig, config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
 
 R_PAPER = 0.4188
 R_PIPE = 0.1379

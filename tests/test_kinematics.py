@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from mpc3_sim.config import config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
-from mpc3_sim.kinematics import (
+from mpc3_common.config import config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
+from mpc3_common.kinematics import (
     TRACK_NAMES,
     kim_track_speeds,
     mean_track_speed,

@@ -142,7 +142,7 @@ def _defaults() -> dict[str, object]:
 
 def test_defaults_validate():
     params, problems = validate(_defaults())
-    assert problems == [] and params.substeps == 1
+    assert problems == [] and params.substeps == 8   # 240 Hz physics, 30 Hz exchange
 
 
 @pytest.mark.parametrize("name,value", [("orientation_deg", 360.0), ("orientation_deg", -1.0),

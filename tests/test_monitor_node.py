@@ -54,7 +54,9 @@ class FakePeers:
                      "/mpc3/track_torque_command": p(JointState, "/mpc3/track_torque_command", stream),
                      "/mpc3/progress": p(Float64MultiArray, "/mpc3/progress", stream),
                      "/mpc3/motor/command": p(Float64, "/mpc3/motor/command", stream),
-                     "/robot_description": p(String, "/robot_description", latched)}
+                     "/robot_description": p(String, "/robot_description", latched),
+                     "/mpc3/sim/run_info": p(String, "/mpc3/sim/run_info", latched),
+                     "/mpc3/differential/run_info": p(String, "/mpc3/differential/run_info", latched)}
         for n in TRACKS:
             self.pubs[f"/mpc3/{n}/contact"] = p(WrenchStamped, f"/mpc3/{n}/contact", stream)
             self.pubs[f"/mpc3/{n}/contact_velocity"] = p(TwistStamped, f"/mpc3/{n}/contact_velocity", stream)
@@ -68,6 +70,12 @@ class FakePeers:
 
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, 100)
         self.publish("/robot_description", String(data="<robot name='mpc3'/>"))  # before the monitor exists
+        # what the sim and the differential own, latched: the monitor takes the run's facts from them
+        from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
+
+        self.sim_info = SimRunInfo.from_files("networks/paper.yaml", "robot.yaml", 0.0)
+        self.publish("/mpc3/sim/run_info", String(data=self.sim_info.to_json()))
+        self.publish("/mpc3/differential/run_info", String(data=DifferentialRunInfo("ood3").to_json()))
 
     def publish(self, topic: str, msg) -> None:
         self.pubs[topic].publish(msg)
@@ -159,7 +167,7 @@ def peers(rclpy_context):
 def start_monitor(node_env, tmp_path, bag: Path, **extra) -> NodeProcess:
     parameters = {"bag_path": str(bag), "scenario": "dds_test", "diagnostics_period": 0.1, "peer_timeout": 1.0,
                   "flush_interval": 0.2, "metrics_rate_hz": 1000.0, "contact_loss_debounce": 0.05,
-                  "discovery_period": 0.1, "stall_time": 0.5, "orientation_deg": 0.0, **extra}
+                  "discovery_period": 0.1, "stall_time": 0.5, **extra}
     return NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS],
                        parameters=parameters)
 
@@ -234,7 +242,9 @@ def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
     assert counts["/robot_description"] == 1  # latched before the monitor started: transient local
     assert counts["/diagnostics"] > 0 and counts["/mpc3/monitor/tracks"] > 0
     assert custom["mpc3.scenario"] == "dds_test" and custom["mpc3.drivetrain"] == "ood3"
-    assert custom["mpc3.orientation_deg"] == "0" and custom["mpc3.network_config"] == "networks/paper.yaml"
+    assert custom["mpc3.orientation_deg"] == "0"
+    assert custom["mpc3.network_config"] == peers.sim_info.network_config   # the sim's resolved file
+    assert custom["mpc3.network_config"].endswith("networks/paper.yaml")
     assert {"mpc3.git_revision", "mpc3.version", "mpc3.python_version", "mpc3.rosbags_version"} <= set(custom)
     version = re.search(r"<version>(.+)</version>", (REPO / "src/mpc3_monitor/package.xml").read_text()).group(1)
     assert custom["mpc3.version"] == version
@@ -305,7 +315,7 @@ def test_sigkill_then_repair_keeps_everything_up_to_the_last_flush(node_env, tmp
 @pytest.mark.parametrize("parameters, expect", [
     ({"storage": "zip"}, "parameter storage"),
     ({"flush_interval": -1.0}, "parameter flush_interval"),
-    ({"network_config": "networks/no_such.yaml"}, "no_such.yaml"),
+    ({"metrics_rate_hz": 0.0}, "parameter metrics_rate_hz"),
 ])
 def test_bad_start_up_exits_2_with_one_line(node_env, tmp_path, ros_domain, parameters, expect):
     with start_monitor(node_env, tmp_path, tmp_path / "bag", **parameters) as mon:

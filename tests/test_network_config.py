@@ -7,8 +7,8 @@ import textwrap
 from pathlib import Path
 
 import pytest
-from mpc3_sim.config import ConfigError, NetworkConfig, config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
+from mpc3_common.config import ConfigError, NetworkConfig, config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
 
 NETWORKS = ("paper", "straight", "elbow_horizontal", "spatial", "paper_low_friction")
 

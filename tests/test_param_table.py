@@ -1,14 +1,14 @@
-"""The parameter table all three nodes share (mpc3_sim.param_table): checks, descriptors, run-time changes."""
+"""The parameter table all three nodes share (mpc3_common.param_table): checks, descriptors, run-time changes."""
 
 from __future__ import annotations
 
 import math
 
 import pytest
+from mpc3_common.param_table import ParamSpec, by_name, refuse_change
 from mpc3_differential.params import SPEC as DIFFERENTIAL
 from mpc3_differential.params import check
 from mpc3_monitor.monitor_params import SPECS as MONITOR_SPECS
-from mpc3_sim.param_table import ParamSpec, by_name, refuse_change
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM
 from rcl_interfaces.msg import ParameterType
 
@@ -42,7 +42,6 @@ def test_descriptors_carry_the_type_and_the_range():
 def test_the_differential_words_its_refusals_like_the_other_nodes():
     assert check("max_speed", 0.0) == "0.0 is not in [0.01, 1000] rad/s"
     assert check("drivetrain", "tank") == "'tank' is not one of ood3, rigid, mrinspect, predefined"
-    assert check("network_config", "") == "'' is not a non-empty string"
     assert check("state_publish_divider", 2) is None and check("use_sim_time", True) is None
     assert refuse_change(DIFFERENTIAL, "k", 40.0, 20.0) == "k cannot change while the node runs (restart it)"
 

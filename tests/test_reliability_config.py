@@ -10,13 +10,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
-from mpc3_sim.config import ConfigError, load_network, load_robot
+from conftest import SOURCE_PATH, wait_for
+from mpc3_common.config import ConfigError, load_network, load_robot
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"
-SOURCE_PATH = os.pathsep.join(str(REPO / "src" / p) for p in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"))
 
 NETWORK_HEAD = """network:
   name: broken
@@ -110,7 +109,7 @@ def assert_exits_with_one_line(proc: NodeProcess, node: str, path: Path, key: st
 
 
 @pytest.mark.ros
-@pytest.mark.parametrize("node", ["sim", "monitor", "differential"])
+@pytest.mark.parametrize("node", ["sim"])   # the sim owns the network: the other nodes take it from the sim
 @pytest.mark.parametrize("case", sorted(NETWORK_CASES))
 def test_node_exits_2_on_a_broken_network_file(node_env, tmp_path, node, case):
     text, key, words = NETWORK_CASES[case]
@@ -133,7 +132,7 @@ def test_scenario_runner_refuses_a_broken_scenario_before_starting_anything(tmp_
     scenario = (CONFIG / "scenarios" / "paper_mu0.yaml").read_text().replace("drivetrain: ood3", "drivetrain: tank")
     path = tmp_path / "bad_scenario.yaml"
     path.write_text(scenario)
-    result = subprocess.run([sys.executable, "-m", "mpc3_monitor.scenario", str(path), "--runs-dir",
+    result = subprocess.run([sys.executable, "-m", "mpc3_bringup.scenario", str(path), "--runs-dir",
                              str(tmp_path / "runs")], capture_output=True, text=True, timeout=120,
                             env={**os.environ, "PYTHONPATH": SOURCE_PATH})
     assert result.returncode == 2, result.stderr

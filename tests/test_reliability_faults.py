@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from conftest import wait_for
-from mpc3_monitor.ros2run import ros2_run_command
+from mpc3_bringup.ros2run import ros2_run_command
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -351,8 +351,8 @@ def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_
 @pytest.mark.slow
 def test_a_scenario_run_records_from_the_first_step(node_env, tmp_path):
     """A race, so three short runs: before the fix the bag began 11 to 127 control steps late in 5 of 7 runs."""
-    from mpc3_monitor.scenario import run_scenario
-    from mpc3_sim.config.scenario import ScenarioConfig
+    from mpc3_bringup.scenario import run_scenario
+    from mpc3_common.config.scenario import ScenarioConfig
     from rosbags.rosbag2 import Reader
 
     scenario = ScenarioConfig.model_validate({

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from conftest import DIFFERENTIAL_DIAGNOSTICS, publish_until, send_command, wait_for
-from mpc3_monitor.service_call import call_service
+from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import wait_for
-from mpc3_monitor.service_call import call_service
+from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]

@@ -53,8 +53,9 @@ WRITER = textwrap.dedent("""
 def killed_bag(tmp_path: Path, storage: str, batches: int = 3, unflushed: int = 25) -> tuple[Path, int]:
     """Run the writer, SIGKILL it once it has written everything; returns (bag, /x messages flushed)."""
     bag = tmp_path / "bag"
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO / "src" / "mpc3_monitor"),
-                                                       os.environ.get("PYTHONPATH", "")]))
+    from conftest import SOURCE_PATH
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([SOURCE_PATH, os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.Popen([sys.executable, "-c", WRITER, str(bag), storage, str(batches), str(unflushed)],
                             stdout=subprocess.PIPE, text=True, env=env)
     flushed = 0

@@ -1,4 +1,4 @@
-"""docs/results.md generation (mpc3_monitor.results_report) from synthetic bags (tests/bagfactory.py)."""
+"""docs/results.md generation (mpc3_bringup.results_report) from synthetic bags (tests/bagfactory.py)."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
+from mpc3_common.config import config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
 from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
-from mpc3_sim.config import config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
 
-from mpc3_monitor import paper_reference as paper
-from mpc3_monitor import results_report as rr
+from mpc3_bringup import paper_reference as paper
+from mpc3_bringup import results_report as rr
 
 V = 0.05024  # m/s
 RATE = 10.0  # Hz
@@ -121,7 +121,7 @@ def test_reproduction_table_holds_our_numbers_and_the_papers(runs, mu):
 
 def test_paper_reference_matches_the_paper():
     # the derived theory at 30 and 60 deg follows from Kim's law with the paper's r / R and v
-    from mpc3_sim.kinematics import kim_track_speeds
+    from mpc3_common.kinematics import kim_track_speeds
 
     for mu in (0.0, 30.0, 60.0):
         kim = kim_track_speeds(paper.MEAN_SPEED, 0.4188, 0.1379, math.radians(mu))

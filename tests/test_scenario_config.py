@@ -6,8 +6,8 @@ import math
 
 import pytest
 from conftest import REPO
-from mpc3_sim.config import ConfigError
-from mpc3_sim.config.scenario import load_scenario, profile_speed
+from mpc3_common.config import ConfigError
+from mpc3_common.config.scenario import load_scenario, profile_speed
 
 RPM120 = 120 * 2 * math.pi / 60
 

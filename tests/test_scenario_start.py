@@ -8,7 +8,7 @@ import re
 from types import SimpleNamespace
 
 import pytest
-from mpc3_monitor.scenario import (
+from mpc3_bringup.scenario import (
     COMMAND_TOPIC,
     command_delivered,
     command_taken,
@@ -16,8 +16,8 @@ from mpc3_monitor.scenario import (
     resending,
     run_scenario,
 )
-from mpc3_sim.config import config_dir
-from mpc3_sim.config.scenario import load_scenario
+from mpc3_common.config import config_dir
+from mpc3_common.config.scenario import load_scenario
 
 
 class FakeGraph:
@@ -103,7 +103,7 @@ def test_a_constant_command_run_repeats_bit_for_bit(tmp_path, node_env):
 @pytest.mark.ros
 def test_a_stall_is_told_from_the_progress_samples_themselves(tmp_path, node_env):
     # ood3 on the low-friction strip: the free track spins at the elbow entry and the robot stops there
-    from mpc3_monitor.scenario import ScenarioFailedError
+    from mpc3_bringup.scenario import ScenarioFailedError
 
     scenario = load_scenario(config_dir() / "scenarios" / "low_friction_mu0.yaml")
     scenario = scenario.model_copy(update={"drivetrain": "ood3"})

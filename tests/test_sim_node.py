@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import wait_for
-from mpc3_monitor.service_call import call_service
+from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
 
 REPO = Path(__file__).resolve().parents[1]
@@ -204,7 +204,7 @@ def test_torque_on_track_a_turns_track_a_only(node_env, tmp_path, rclpy_context)
     assert va > 5.0 and abs(vb) < va / 3 and abs(vc) < va / 3, (va, vb, vc)
     first = [joint(m, "track_a", "velocity") for m in joints[:11]]
     # A keeps accelerating. 2 N m spins it in place, and a spinning track's drive joint jumps by 20-35 rad/s for a
-    # single step now and then (with either model of the grip across, docs/sim_physics.md): judged on the median
+    # single step now and then (with either model of the grip across, docs/model.md): judged on the median
     steps = np.diff(first[1:])
     assert np.median(steps) > 0.0 and first[10] > first[1], [round(x, 3) for x in first]
     assert [joint(joints[10], t, "effort") for t in TRACKS] == [2.0, 0.0, 0.0]

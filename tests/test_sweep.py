@@ -1,4 +1,4 @@
-"""The sweep (mpc3_monitor.sweep): job matrix, domain ids, argument parsing, failure reporting, and (slow) a real
+"""The sweep (mpc3_bringup.sweep): job matrix, domain ids, argument parsing, failure reporting, and (slow) a real
 quick sweep of one scenario."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 from conftest import REPO
-from mpc3_sim.config import config_dir
+from mpc3_common.config import config_dir
 
-from mpc3_monitor import sweep
+from mpc3_bringup import sweep
 
 SCENARIOS = config_dir() / "scenarios"
 
@@ -106,8 +106,8 @@ import argparse, math, os, sys
 sys.path[:0] = {paths!r}
 import conftest  # noqa: F401  (source-tree imports)
 import bagfactory as bf
-from mpc3_sim.config import config_dir, load_network
-from mpc3_sim.geometry import PipeNetwork
+from mpc3_common.config import config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
 p = argparse.ArgumentParser()
 p.add_argument("scenario"); p.add_argument("--drivetrain"); p.add_argument("--bag")
 p.add_argument("--orientation-deg", type=float); p.add_argument("--max-sim-time", type=float)
@@ -132,9 +132,11 @@ if a.drivetrain == "predefined":
 @pytest.fixture
 def fake_install(tmp_path, monkeypatch) -> Path:
     prefix = tmp_path / "prefix"
-    exe = prefix / "lib" / "mpc3_monitor" / "scenario"
+    exe = prefix / "lib" / "mpc3_bringup" / "scenario"
     exe.parent.mkdir(parents=True)
-    paths = [str(REPO / "tests"), *(str(REPO / "src" / p) for p in ("mpc3_sim", "mpc3_monitor", "mpc3_differential"))]
+    from conftest import SOURCE_PATH
+
+    paths = [str(REPO / "tests"), *SOURCE_PATH.split(os.pathsep)]
     exe.write_text(FAKE_SCENARIO.format(python=sys.executable, paths=paths))
     exe.chmod(0o755)
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
@@ -187,7 +189,7 @@ def test_main_refuses_an_existing_bag_and_a_missing_executable(tmp_path, fake_in
 @pytest.mark.ros
 def test_quick_sweep_of_one_scenario_end_to_end(tmp_path, node_env, ros_domain):
     runs_dir, out = tmp_path / "runs", tmp_path / "docs"
-    cmd = [sys.executable, "-m", "mpc3_monitor.sweep", "--drivetrains", "ood3", "--orientations", "0",
+    cmd = [sys.executable, "-m", "mpc3_bringup.sweep", "--drivetrains", "ood3", "--orientations", "0",
            "--no-low-friction", "--quick", "--jobs", "1", "--runs-dir", str(runs_dir), "--out", str(out),
            "--domain-base", str(ros_domain), "--quiet", "--run-timeout", "240"]
     proc = subprocess.run(cmd, env=node_env, capture_output=True, text=True, timeout=420, cwd=tmp_path)

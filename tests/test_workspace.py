@@ -12,7 +12,7 @@ from catkin_pkg.package import parse_package
 from conftest import REPO, wait_for
 from nodeproc import NodeProcess
 
-PACKAGES = ("mpc3_differential", "mpc3_monitor", "mpc3_sim")
+PACKAGES = ("mpc3_bringup", "mpc3_common", "mpc3_differential", "mpc3_monitor", "mpc3_sim")
 NODES = [("mpc3_sim", "sim_node", "mpc3_sim"), ("mpc3_differential", "differential_node", "mpc3_differential"),
          ("mpc3_monitor", "monitor_node", "mpc3_monitor")]
 
@@ -40,10 +40,12 @@ def test_package_xml_is_valid_format_3(package):
 
 def test_build_installs_executables_where_ros2_run_looks(workspace):
     for package, exe in [("mpc3_sim", "sim_node"), ("mpc3_differential", "differential_node"),
-                         ("mpc3_monitor", "monitor_node"), ("mpc3_monitor", "analyze"), ("mpc3_monitor", "repair")]:
+                         ("mpc3_monitor", "monitor_node"), ("mpc3_monitor", "analyze"), ("mpc3_monitor", "repair"),
+                         ("mpc3_bringup", "scenario"), ("mpc3_bringup", "sweep")]:
         assert (workspace / package / "lib" / package / exe).is_file(), f"{package} {exe} not installed"
-    assert (workspace / "mpc3_sim" / "share" / "mpc3_sim" / "config" / "robot.yaml").is_file()
-    assert (workspace / "mpc3_sim" / "share" / "mpc3_sim" / "config" / "networks" / "paper.yaml").is_file()
+    assert (workspace / "mpc3_common" / "share" / "mpc3_common" / "config" / "robot.yaml").is_file()
+    assert (workspace / "mpc3_common" / "share" / "mpc3_common" / "config" / "networks" / "paper.yaml").is_file()
+    assert (workspace / "mpc3_bringup" / "share" / "mpc3_bringup" / "launch" / "paper.launch.py").is_file()
 
 
 @pytest.mark.ros
@@ -73,7 +75,7 @@ def test_node_comes_up_and_exits_cleanly(package, exe, node_name, sig, node_env,
 
 @pytest.mark.parametrize("exe", ["analyze", "repair"])
 def test_cli_tools_run_from_the_install_space(exe, node_env):
-    from mpc3_monitor.ros2run import ros2_run_command
+    from mpc3_bringup.ros2run import ros2_run_command
 
     result = subprocess.run(ros2_run_command("mpc3_monitor", exe, extra_args=["--help"], env=node_env),
                             env=node_env, capture_output=True, text=True, timeout=60)

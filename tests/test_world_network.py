@@ -37,7 +37,7 @@ def test_passes_the_whole_network(mu_deg):
 
 
 # The run is chaotic: an insertion 1e-4 deg off moves a bend's mean track speed by up to half a percent (s.d. of
-# 0.1-0.5 % between runs, docs/sim_physics.md), so the accuracy is judged on the mean of an ensemble, as
+# 0.1-0.5 % between runs, docs/model.md), so the accuracy is judged on the mean of an ensemble, as
 # `bench/bench_physics.py --ensemble` does: runs inserted at mu + k x SPREAD deg, k = 0..ENSEMBLE-1.
 ENSEMBLE, SPREAD = 3, 1e-4
 

@@ -14,7 +14,7 @@ scenario:
   sim:
     mode: lockstep
     physics_rate_hz: 240.0
-    control_rate_hz: 30.0    # torques exchanged every 8 physics steps (docs/sim_physics.md, "Control rate")
+    control_rate_hz: 30.0    # torques exchanged every 8 physics steps (docs/model.md, "Control rate")
   stop:
     at_end: true
     max_sim_time: 90.0

@@ -6,13 +6,15 @@
   <description>Three-Output Open Differential (3-OOD) of the MPC-III and comparison drivetrains, as a ROS 2 node.</description>
   <maintainer email="mpc3-dev@example.com">mpc3 developers</maintainer>
   <license>Apache-2.0</license>
+  <url type="repository">https://github.com/mpc3-dev/mpc3</url>
+  <url type="bugtracker">https://github.com/mpc3-dev/mpc3/issues</url>
 
+  <exec_depend>mpc3_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>mpc3_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

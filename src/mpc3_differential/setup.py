@@ -17,5 +17,6 @@ setup(
     maintainer_email="mpc3-dev@example.com",
     description="Three-Output Open Differential of the MPC-III and comparison drivetrains.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={"console_scripts": ["differential_node = mpc3_differential.differential_node:main"]},
 )

@@ -3,22 +3,28 @@
 <package format="3">
   <name>mpc3_monitor</name>
   <version>0.1.0</version>
-  <description>Slip and drag metrics, rosbag2 recording with rosbags, and bag analysis for the MPC-III simulation.</description>
+  <description>Slip and drag metrics, rosbag2 recording with rosbags, bag repair and the bag analysis of the MPC-III simulation.</description>
   <maintainer email="mpc3-dev@example.com">mpc3 developers</maintainer>
   <license>Apache-2.0</license>
+  <url type="repository">https://github.com/mpc3-dev/mpc3</url>
+  <url type="bugtracker">https://github.com/mpc3-dev/mpc3/issues</url>
 
+  <exec_depend>mpc3_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>mpc3_sim</exec_depend>
-  <exec_depend>mpc3_differential</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-ruamel.yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -17,13 +17,12 @@ setup(
     maintainer_email="mpc3-dev@example.com",
     description="Slip and drag metrics, rosbag2 recording and bag analysis for the MPC-III.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={
         "console_scripts": [
             "monitor_node = mpc3_monitor.monitor_node:main",
             "analyze = mpc3_monitor.analyze:main",
             "repair = mpc3_monitor.repair:main",
-            "scenario = mpc3_monitor.scenario:main",
-            "sweep = mpc3_monitor.sweep:main",
         ]
     },
 )

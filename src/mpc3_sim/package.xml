@@ -3,12 +3,16 @@
 <package format="3">
   <name>mpc3_sim</name>
   <version>0.1.0</version>
-  <description>PyBullet simulator of the Modular Pipe Climber-III in a pipe network; also holds the shared config loader, pipe geometry and track kinematics.</description>
+  <description>PyBullet simulator of the Modular Pipe Climber-III in a pipe network, as a ROS 2 node.</description>
   <maintainer email="mpc3-dev@example.com">mpc3 developers</maintainer>
   <license>Apache-2.0</license>
+  <url type="repository">https://github.com/mpc3-dev/mpc3</url>
+  <url type="bugtracker">https://github.com/mpc3-dev/mpc3/issues</url>
 
+  <exec_depend>mpc3_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
@@ -18,8 +22,6 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>python3-pydantic</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

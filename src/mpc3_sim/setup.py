@@ -1,24 +1,7 @@
-"""ament_python package mpc3_sim; it also installs the repository's shared config/ tree."""
-import os
-from glob import glob
-
+"""ament_python package mpc3_sim."""
 from setuptools import find_packages, setup
 
 PACKAGE = "mpc3_sim"
-HERE = os.path.dirname(os.path.abspath(__file__))
-CONFIG = os.path.relpath(os.path.join(HERE, "..", "..", "config"), HERE)
-
-
-def config_data_files():
-    """Mirror config/ (robot, networks, scenarios, params, the DDS profile) into share/mpc3_sim/config."""
-    entries = {}
-    paths = [p for ext in ("yaml", "xml") for p in glob(os.path.join(CONFIG, "**", f"*.{ext}"), recursive=True)]
-    for path in sorted(paths):
-        sub = os.path.relpath(os.path.dirname(path), CONFIG)
-        target = os.path.normpath(os.path.join("share", PACKAGE, "config", sub))
-        entries.setdefault(target, []).append(path)
-    return sorted(entries.items())
-
 
 setup(
     name=PACKAGE,
@@ -27,7 +10,6 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
         ("share/" + PACKAGE, ["package.xml"]),
-        *config_data_files(),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -35,5 +17,6 @@ setup(
     maintainer_email="mpc3-dev@example.com",
     description="PyBullet simulator of the Modular Pipe Climber-III in a pipe network.",
     license="Apache-2.0",
+    tests_require=["pytest"],
     entry_points={"console_scripts": ["sim_node = mpc3_sim.sim_node:main"]},
 )

@@ -15,25 +15,27 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mpc3_sim.executors import make_executor
-from mpc3_sim.param_table import refuse_change
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import refuse_change
+from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray
+from std_msgs.msg import Float64, Float64MultiArray, String
+
+from mpc3_common import interfaces as api
 
 from .drivetrains import TRACKS, Drivetrain, PredefinedDrivetrain, kim_schedule, make_drivetrain
 from .params import SPEC, SPECS, check, drivetrain_params
 
 WARN_PERIOD = 5.0  # s between repeats of one kind of warning
-RELIABLE_10 = QoSProfile(depth=10, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
-# Deep writer history on the streams the recorder must not miss (see mpc3_sim's STREAM_QOS).
-STREAM_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE)
+COMMAND_QOS = api.COMMAND_QOS.profile()
+STREAM_QOS = api.STREAM_QOS.profile()
+LATCHED_QOS = api.LATCHED_QOS.profile()
 
 
 class StartupError(Exception):
@@ -42,7 +44,7 @@ class StartupError(Exception):
 
 class DifferentialNode(Node):
     def __init__(self, **kwargs):
-        super().__init__("mpc3_differential", **kwargs)
+        super().__init__(api.DIFFERENTIAL_NODE, **kwargs)
         self.values: dict[str, object] = {}
         for spec in SPECS:
             try:
@@ -57,7 +59,7 @@ class DifferentialNode(Node):
         self.drivetrain = self._build_drivetrain()
 
         self._torque_msg = JointState(name=list(TRACKS))
-        self._motor_msg = JointState(name=["input_shaft"])
+        self._motor_msg = JointState(name=[api.INPUT_SHAFT_JOINT])
         self._gear_msg = JointState()
         self._w = np.zeros(3)
         self._names_key: list[str] | None = None
@@ -73,14 +75,17 @@ class DifferentialNode(Node):
         self._divider = int(self.values["state_publish_divider"])
         self._timeout = float(self.values["command_timeout"])
 
-        self._torque_pub = self.create_publisher(JointState, "/mpc3/track_torque_command", STREAM_QOS)
-        self._motor_pub = self.create_publisher(JointState, "/mpc3/motor/state", STREAM_QOS)
-        self._gear_pub = self.create_publisher(JointState, "/mpc3/differential/gear_speeds", STREAM_QOS)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", RELIABLE_10)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_states, RELIABLE_10)
-        self.create_subscription(Float64, "/mpc3/motor/command", self._on_command, RELIABLE_10)
+        self._torque_pub = self.create_publisher(JointState, api.TRACK_TORQUE_COMMAND, STREAM_QOS)
+        self._motor_pub = self.create_publisher(JointState, api.MOTOR_STATE, STREAM_QOS)
+        self._gear_pub = self.create_publisher(JointState, api.GEAR_SPEEDS, STREAM_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, api.DIAGNOSTICS, api.DIAGNOSTICS_QOS.profile())
+        self._run_info_pub = self.create_publisher(String, api.DIFFERENTIAL_RUN_INFO, LATCHED_QOS)
+        self._run_info_pub.publish(String(data=DifferentialRunInfo(self.drivetrain.name).to_json()))
+        self.create_subscription(JointState, api.JOINT_STATES, self._on_joint_states, COMMAND_QOS)
+        self.create_subscription(Float64, api.MOTOR_COMMAND, self._on_command, COMMAND_QOS)
         if isinstance(self.drivetrain, PredefinedDrivetrain):
-            self.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, RELIABLE_10)
+            self.create_subscription(Float64MultiArray, api.PROGRESS, self._on_progress, COMMAND_QOS)
+            self.create_subscription(String, api.SIM_RUN_INFO, self._on_sim_run_info, LATCHED_QOS)
         self.create_timer(1.0, self._publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.get_logger().info(f"drivetrain {self.drivetrain.name} ready")
@@ -88,23 +93,28 @@ class DifferentialNode(Node):
     def _build_drivetrain(self) -> Drivetrain:
         name = str(self.values["drivetrain"])
         params = drivetrain_params(self.values)
-        schedule = None
-        if name == "predefined":
-            path = str(self.values["network_config"])
-            try:
-                schedule = kim_schedule(path, params.design_orientation)
-            except ImportError as exc:
-                raise StartupError(f"parameter 'network_config': cannot compute the bend speeds: {exc}") from None
-            except Exception as exc:  # ConfigError (one line per problem) or a file error
-                first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-                raise StartupError(f"parameter 'network_config' ({path}): {first}") from None
         try:
-            return make_drivetrain(name, params, schedule)
+            return make_drivetrain(name, params)
         except ValueError as exc:
             raise StartupError(f"drivetrain '{name}': {exc}") from None
 
     # --- callbacks (hot path: /joint_states) --------------------------------------------------------------
+    def _on_sim_run_info(self, msg: String) -> None:
+        """predefined: the bend speeds along the network the sim runs in (its owner publishes it, latched)."""
+        try:
+            network = SimRunInfo.from_json(msg.data).pipe_network()
+        except RunInfoError as exc:
+            self.get_logger().error(f"cannot compute the predefined bend speeds: {exc}")
+            return
+        assert isinstance(self.drivetrain, PredefinedDrivetrain)
+        self.drivetrain.schedule = kim_schedule(network, self.drivetrain.params.design_orientation)
+        self.get_logger().info("predefined: bend speeds computed for the sim's network")
+
     def _on_joint_states(self, msg: JointState) -> None:
+        if isinstance(self.drivetrain, PredefinedDrivetrain) and self.drivetrain.schedule is None:
+            self.get_logger().warning(f"predefined: no network from {api.SIM_RUN_INFO} yet: no torque reply",
+                                      throttle_duration_sec=WARN_PERIOD)
+            return
         names = msg.name
         if names != self._names_key:
             self._names_key = list(names)
@@ -117,7 +127,7 @@ class DifferentialNode(Node):
         if idx is None or len(vel) <= max(idx):
             self._missing += 1
             self.get_logger().warning(
-                f"/joint_states without velocities of {', '.join(TRACKS)}: no torque reply",
+                f"{api.JOINT_STATES} without velocities of {', '.join(TRACKS)}: no torque reply",
                 throttle_duration_sec=WARN_PERIOD)
             return
         w = self._w
@@ -127,7 +137,7 @@ class DifferentialNode(Node):
         out = self._torque_msg
         out.header.stamp = stamp
         if not (math.isfinite(w[0]) and math.isfinite(w[1]) and math.isfinite(w[2])):
-            self.get_logger().warning(f"/joint_states track velocities not finite {w.tolist()}: zero torques",
+            self.get_logger().warning(f"{api.JOINT_STATES} track velocities not finite {w.tolist()}: zero torques",
                                       throttle_duration_sec=WARN_PERIOD)
             out.effort = [0.0, 0.0, 0.0]
             out.velocity = [0.0, 0.0, 0.0]
@@ -199,12 +209,12 @@ class DifferentialNode(Node):
             self._publish_diagnostics()
 
     def _on_progress(self, msg: Float64MultiArray) -> None:
-        if len(msg.data) < 1 or not math.isfinite(msg.data[0]):
-            self.get_logger().warning("/mpc3/progress without a finite data[0] (s): ignored",
-                                      throttle_duration_sec=WARN_PERIOD)
+        s = api.PROGRESS_LAYOUT.read(msg.data)["s"]
+        if not math.isfinite(s):
+            self.get_logger().warning(f"{api.PROGRESS} without a finite s: ignored", throttle_duration_sec=WARN_PERIOD)
             return
         assert isinstance(self.drivetrain, PredefinedDrivetrain)
-        self.drivetrain.set_arc_length(float(msg.data[0]))
+        self.drivetrain.set_arc_length(s)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         new = dict(self.values)
@@ -222,13 +232,13 @@ class DifferentialNode(Node):
         return SetParametersResult(successful=True)
 
     def _publish_diagnostics(self) -> None:
-        status = DiagnosticStatus(name="mpc3_differential: drivetrain", hardware_id="mpc3_differential")
+        status = DiagnosticStatus(name=api.DIFFERENTIAL_STATUS, hardware_id=api.DIFFERENTIAL_NODE)
         m = self.drivetrain.motor_state
         now = time.monotonic()
         age = math.inf if self._command_time is None else now - self._command_time
         stale = self._command_stale(now)
         if self._steps == 0:
-            status.level, status.message = DiagnosticStatus.WARN, "no /joint_states yet"
+            status.level, status.message = DiagnosticStatus.WARN, f"no {api.JOINT_STATES} yet"
         elif stale:
             status.level, status.message = DiagnosticStatus.WARN, "no recent motor command: holding zero speed"
         elif m.saturated:
@@ -238,7 +248,7 @@ class DifferentialNode(Node):
         pairs = {
             "drivetrain": self.drivetrain.name,
             "command (rad/s)": f"{self._command:.6g}",
-            "command age (s)": "never" if self._command_time is None else f"{age:.3f}",
+            api.KEY_COMMAND_AGE: api.COMMAND_AGE_NEVER if self._command_time is None else f"{age:.3f}",
             "setpoint (rad/s)": f"{m.setpoint:.6g}",
             "input shaft speed (rad/s)": f"{m.velocity:.6g}",
             "motor torque (N m)": f"{m.effort:.6g}",
@@ -258,7 +268,8 @@ class DifferentialNode(Node):
 def main(args: list[str] | None = None) -> int:
     # Our own SIGINT/SIGTERM handlers only raise a flag the loop checks; rclpy's default handlers would shut the
     # context down under our feet (a signal during start-up then fails inside create_publisher).
-    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=api.with_clock_remap(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     stop = False
 
     def on_signal(signum, frame) -> None:
@@ -273,7 +284,7 @@ def main(args: list[str] | None = None) -> int:
         try:
             node = DifferentialNode()
         except StartupError as exc:
-            rclpy.logging.get_logger("mpc3_differential").error(str(exc))
+            rclpy.logging.get_logger(api.DIFFERENTIAL_NODE).error(str(exc))
             return 2
         executor = make_executor(str(node.values["executor"]), node.context)
         executor.add_node(node)

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mpc3_common import interfaces as api
+
 from .gear_train import GearTrain
 from .motor import (
     DEFAULT_ANGLE_TIME,
@@ -49,8 +51,8 @@ from .mrinspect import build_mrinspect
 from .ood3 import PAPER_J, PAPER_K, build_ood3
 from .speed_limiter import SpeedLimiter
 
-DRIVETRAINS = ("ood3", "rigid", "mrinspect", "predefined")
-TRACKS = ("track_a", "track_b", "track_c")
+DRIVETRAINS = api.DRIVETRAINS
+TRACKS = api.TRACK_NAMES
 # s: below this (time constant + step) the measured acceleration is left as it is, not differentiated.
 MIN_FILTER_WINDOW = 1e-9
 
@@ -236,9 +238,9 @@ class PredefinedDrivetrain(Drivetrain):
 
     name = "predefined"
 
-    def __init__(self, params: DrivetrainParams, schedule: SpeedSchedule):
+    def __init__(self, params: DrivetrainParams, schedule: SpeedSchedule | None):
         super().__init__(params)
-        self.schedule = schedule
+        self.schedule = schedule   # None until the network is known (the sim publishes it)
         self.ratio = params.k / params.j
         self.limiter = SpeedLimiter(params.max_speed, params.max_acceleration)
         gain = self.ratio ** 2 / 3.0
@@ -261,6 +263,8 @@ class PredefinedDrivetrain(Drivetrain):
             self.arc_length = s
 
     def step(self, track_speeds: np.ndarray, command: float, dt: float) -> np.ndarray:
+        if self.schedule is None:
+            raise RuntimeError("the predefined drivetrain has no speed schedule yet")
         r = self.params.track_radius
         input_set = self.limiter.limit(command, dt)
         v = input_set / self.ratio * r
@@ -295,7 +299,7 @@ class PredefinedDrivetrain(Drivetrain):
 
 
 def make_drivetrain(name: str, params: DrivetrainParams, schedule: SpeedSchedule | None = None) -> Drivetrain:
-    """The drivetrain called `name` (one of DRIVETRAINS); `predefined` needs the speed schedule."""
+    """The drivetrain called `name` (one of DRIVETRAINS); `predefined` takes its speed schedule now or later."""
     p = params
     inertias = dict(side_gear_inertia=p.side_gear_inertia, ring_inertia=p.ring_inertia,
                     output_inertia=p.output_inertia, input_inertia=p.input_inertia)
@@ -306,19 +310,13 @@ def make_drivetrain(name: str, params: DrivetrainParams, schedule: SpeedSchedule
     if name == "rigid":
         return RigidDrivetrain(p)
     if name == "predefined":
-        if schedule is None:
-            raise ValueError("the predefined drivetrain needs a speed schedule")
         return PredefinedDrivetrain(p, schedule)
     raise ValueError(f"unknown drivetrain {name!r}: one of {', '.join(DRIVETRAINS)}")
 
 
-def kim_schedule(network_config: str, design_orientation: float) -> SpeedSchedule:
-    """The Kim et al. track speeds along the network in `network_config`, for the fixed orientation (rad)."""
-    from mpc3_sim.config import load_network, resolve_config_path
-    from mpc3_sim.geometry import PipeNetwork
-    from mpc3_sim.kinematics import theoretical_track_speeds
-
-    network = PipeNetwork.from_config(load_network(resolve_config_path(network_config)))
+def kim_schedule(network, design_orientation: float) -> SpeedSchedule:
+    """The Kim et al. track speeds along `network` (a PipeNetwork), for the fixed orientation (rad)."""
+    from mpc3_common.kinematics import theoretical_track_speeds
 
     def schedule(s: float, v: float) -> np.ndarray:
         return theoretical_track_speeds(network, min(max(s, 0.0), network.length), design_orientation, v)

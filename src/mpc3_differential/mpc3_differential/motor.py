@@ -12,12 +12,14 @@ d tau/dt by e = (d tau/dt) / K_i; with it the lag is (d tau/dt) / (K_i + K_ii T_
 has lost to the setpoint, forgotten over T_a, so a start or a stall is not made up for later as a position loop
 would. Continuous-time stability (J s^3 + K_p s^2 + K_i s + K_ii, no leak): K_ii < K_p K_i / J.
 
-Default gains: the input shaft sees the tracks' inertia reflected through the gears, J_u = (j/k)^2 sum(J_track +
-m r^2 / 3) = 4.5e-5 kg m^2 (three 1.5e-3 kg m^2 tracks in air) to 8e-5 kg m^2 (with the 2.2 kg robot on them).
-K_p = 7.2e-3 N m s/rad and K_i = 0.072 N m/rad place the closed loop J s^2 + K_p s + K_i at omega_n = 30 rad/s,
-zeta = 1.5 for J = 8e-5 (omega_n = 40 rad/s, zeta = 2 for 4.5e-5): overdamped, no oscillation. Following the
-0.21 s acceleration ramp of the limiter it overshoots by 0-4 % once and settles within 2 % in 0.24-0.31 s (see
-tests/test_motor.py). Discrete stability needs K_p dt / J_u < 2: dt < 12.5 ms.
+Default gains, for the sim's 30 Hz torque exchange (the servo is sampled at that rate, T = 1/30 s): the input shaft
+sees the tracks' inertia reflected through the gears, J_u = (j/k)^2 sum(J_track + m r^2 / 3) = 4.5e-5 kg m^2
+(three 1.5e-3 kg m^2 tracks in air) to 8e-5 kg m^2 (with the 2.2 kg robot on them). K_p = 2.4e-3 N m s/rad and
+K_i = 0.1 N m/rad give K_p T / J = 1.0 and K_i T^2 / J = 1.4 for J = 8e-5, inside the discrete PI's stability
+region (K_i 0.2-0.3 oscillated, 100 mm/s step to step; the 240 Hz gains K_p = 7.2e-3, K_i = 0.072 oscillate at
+30 Hz and run the motor backwards). A PI lags a ramp load by (d tau/dt) / K_i: +0.6 % on the mean track speed in
+the elbow, where gravity's share of the load falls; K_ii = 0.3 (a tenth of the bound K_p K_i / J = 3.0) with
+T_a = 2 s cuts that lag to 1/7 of it and forgets a start or a stall.
 Torque limit 0.25 N m: 2.5 N m at the tracks through k/j = 10, about 2.8 times the 0.86 N m a 2.2 kg robot needs to
 climb a vertical pipe on 40 mm sprockets.
 """
@@ -29,9 +31,9 @@ from dataclasses import dataclass, field
 
 from .speed_limiter import SpeedLimiter
 
-DEFAULT_KP = 7.2e-3         # N m s/rad
-DEFAULT_KI = 0.072          # N m/rad
-DEFAULT_KII = 0.0           # N m/(rad s): the leaky second integrator, off
+DEFAULT_KP = 2.4e-3         # N m s/rad
+DEFAULT_KI = 0.1            # N m/rad
+DEFAULT_KII = 0.3           # N m/(rad s): the leaky second integrator
 DEFAULT_ANGLE_TIME = 2.0    # s, its leak time constant T_a
 DEFAULT_TORQUE_LIMIT = 0.25  # N m
 DEFAULT_MAX_SPEED = 20.0    # rad/s (191 rpm)
@@ -47,7 +49,7 @@ class SpeedServo:
     kp: float
     ki: float
     torque_limit: float
-    kii: float = DEFAULT_KII
+    kii: float = 0.0            # off unless given: a plain PI
     angle_time: float = DEFAULT_ANGLE_TIME
     integral: float = 0.0
     angle: float = 0.0        # rad, the leaky angle error theta

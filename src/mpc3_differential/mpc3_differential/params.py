@@ -1,5 +1,5 @@
 """The differential node's parameters: one table (type from the default, range, unit, description, whether it may
-change while running) on mpc3_sim.param_table, validated here (pure, no rclpy).
+change while running) on mpc3_common.param_table, validated here (pure, no rclpy).
 
 The node declares each with the table's ParameterDescriptor and validates every value with `check()` at
 start-up and again in its on-set-parameters callback (`param_table.refuse_change`). `dynamic` ones may change
@@ -10,16 +10,18 @@ from __future__ import annotations
 
 import math
 
-from mpc3_sim.executors import EXECUTORS
-from mpc3_sim.param_table import ParamSpec, by_name, check_named
+from mpc3_common.executors import EXECUTORS
+from mpc3_common.param_table import ParamSpec, by_name, check_named
 
-from .drivetrains import DRIVETRAINS, DrivetrainParams
+from mpc3_common import interfaces as api
+
+from .drivetrains import DrivetrainParams
 
 _D = DrivetrainParams()   # the defaults (the motor's from motor.py)
 
 
 SPECS: tuple[ParamSpec, ...] = (
-    ParamSpec("drivetrain", "ood3", "Drivetrain driving the tracks.", choices=DRIVETRAINS),
+    ParamSpec("drivetrain", "ood3", "Drivetrain driving the tracks.", choices=api.DRIVETRAINS),
     ParamSpec("k", _D.k, "Gear ratio input shaft / 2-OD ring gears (worm).", 1.0, 1000.0),
     ParamSpec("j", _D.j, "Gear ratio output / 2-ID ring gear (the output turns j times the ring).", 0.01, 100.0),
     ParamSpec("side_gear_inertia", _D.side_gear_inertia, "Inertia of each side gear S1..S12.", 0.0, 1.0,
@@ -53,13 +55,11 @@ SPECS: tuple[ParamSpec, ...] = (
               unit="m"),
     ParamSpec("design_orientation_deg", 0.0, "Predefined: orientation the bend speeds are computed for.",
               -360.0, 360.0, unit="deg"),
-    ParamSpec("network_config", "networks/paper.yaml",
-              "Predefined: pipe network config (absolute, or relative to the cwd or the config dir)."),
     ParamSpec("command_timeout", 2.0, "Wall-clock seconds without a command before the motor holds zero speed "
               "(0: never).", 0.0, 1e6, dynamic=True, unit="s"),
     ParamSpec("executor", "events", "rclpy executor: events (C++ EventsExecutor, less overhead) or "
               "single_threaded.", choices=EXECUTORS),
-    ParamSpec("state_publish_divider", 1, "Publish the motor state and the gear speeds every Nth step.", 1,
+    ParamSpec("state_publish_divider", 2, "Publish the motor state and the gear speeds every Nth step.", 1,
               100000, dynamic=True),
 )
 SPEC = by_name(SPECS)

@@ -10,8 +10,9 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from mpc3_common.cli_types import finite_float, non_negative_float, positive_float
+
 from .analysis.pipeline import AnalysisOptions
-from .cli_types import finite_float, non_negative_float, positive_float
 
 EXIT_OK, EXIT_USAGE = 0, 2
 

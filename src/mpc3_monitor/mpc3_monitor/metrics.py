@@ -3,7 +3,7 @@
 Every function is vectorised: a per-track quantity is an array whose last axis is the track (A, B, C), so one
 control step is shape (3,) and a time series is (N, 3). Units are SI throughout (m, s, m/s, N, J).
 
-Sign conventions (README.md "The ROS graph", frame `track_X_contact`: x forward along the track, y across):
+Sign conventions (docs/ros_api.md, frame `track_X_contact`: x forward along the track, y across):
 - track surface speed v_t = omega * D_s / 2 (what the drivetrain turns the track at),
 - ground speed v_g = contact_velocity.angular.x (how fast the module moves over the wall),
 - slip ratio s = (v_t - v_g) / max(|v_t|, |v_g|, eps): s > 0 slip (spins faster than it moves),
@@ -20,10 +20,9 @@ from enum import IntEnum
 from typing import Any
 
 import numpy as np
+from mpc3_common.interfaces import MODULE_SLIDE_JOINTS, TRACK_NAMES  # noqa: F401  (re-exported)
 from numpy.typing import ArrayLike, NDArray
 
-TRACK_NAMES: tuple[str, str, str] = ("track_a", "track_b", "track_c")
-MODULE_SLIDE_JOINTS: tuple[str, str, str] = ("module_a_slide", "module_b_slide", "module_c_slide")
 SPROCKET_DIAMETER = 0.080  # m, D_s of the paper (all three tracks)
 
 SLIP_DISTANCE = "slip_distance"  # m, integral of |sliding speed| dt
@@ -150,9 +149,9 @@ def absolute_percentage_error(simulated: ArrayLike, theoretical: ArrayLike) -> F
 def theoretical_speeds(network: Any, s: ArrayLike, mu: ArrayLike, v: ArrayLike) -> FloatArray:
     """Kim et al. track speeds at arc length(s) `s` and orientation(s) `mu` for body speed(s) `v`: (..., 3).
 
-    Scalars give (3,); arrays of N samples give (N, 3). The law itself lives in mpc3_sim.kinematics.
+    Scalars give (3,); arrays of N samples give (N, 3). The law itself lives in mpc3_common.kinematics.
     """
-    from mpc3_sim.kinematics import theoretical_track_speeds
+    from mpc3_common.kinematics import theoretical_track_speeds
 
     s_a, mu_a, v_a = np.broadcast_arrays(_f(s), _f(mu), _f(v))
     if s_a.ndim == 0:
@@ -164,7 +163,7 @@ def theoretical_speeds(network: Any, s: ArrayLike, mu: ArrayLike, v: ArrayLike) 
 
 def reference_speed(track_speeds: ArrayLike) -> FloatArray:
     """Body speed v implied by three track speeds: their mean (Kim's three speeds average to v in any bend)."""
-    from mpc3_sim.kinematics import mean_track_speed
+    from mpc3_common.kinematics import mean_track_speed
 
     return _f(mean_track_speed(_f(track_speeds)))
 

@@ -24,18 +24,21 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from mpc3_sim.executors import make_executor
-from mpc3_sim.param_table import declare_validated, first_line, refuse_change
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import declare_validated, first_line, refuse_change
+from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+
+from mpc3_common import interfaces as api
 
 from . import cdr_fields as cdr
 from . import metrics as m
@@ -45,11 +48,8 @@ from .recorder import BagRecorder, RecorderError, default_bag_path, environment_
 from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
 TRACKS = m.TRACK_NAMES
-TRACKS_TOPIC = "/mpc3/monitor/tracks"
-METRIC_FIELDS = ("track_speed", "ground_speed", "slip_ratio", "state", "lateral_skid", "theory_speed", "ape",
-                 "normal_force")
-PUB_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10,
-                     durability=DurabilityPolicy.VOLATILE)
+METRIC_FIELDS = api.MONITOR_TRACK_FIELDS.fields
+PUB_QOS = api.DIAGNOSTICS_QOS.profile()
 WARN_PERIOD = 2.0  # s wall between two warnings of one kind
 SPIN_TIMEOUT = 0.1  # s wall: the main loop's wait (no busy loop)
 
@@ -75,14 +75,6 @@ def git_revision() -> str:
     return "unknown"
 
 
-def load_theory_network(path: str) -> Any:
-    """The PipeNetwork of `path` (resolved like every config path); ConfigError when it is broken."""
-    from mpc3_sim.config import load_network, resolve_config_path
-    from mpc3_sim.geometry import PipeNetwork
-
-    return PipeNetwork.from_config(load_network(resolve_config_path(path)))
-
-
 class RateLimitedLog:
     def __init__(self, logger, period: float = WARN_PERIOD):
         self.logger, self.period, self.last = logger, period, {}
@@ -106,19 +98,13 @@ class TrackInputs:
 
 class MonitorNode(Node):
     def __init__(self, **node_kwargs) -> None:
-        super().__init__("mpc3_monitor", **node_kwargs)
+        super().__init__(api.MONITOR_NODE, **node_kwargs)
         self.params = self._declare_and_validate()
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.log = RateLimitedLog(self.get_logger())
-        from mpc3_sim.config import ConfigError
-
-        try:
-            self.network = load_theory_network(self.params.network_config)
-        except ConfigError:
-            raise
-        except Exception as exc:  # a geometry the network cannot be built from
-            raise StartupError(f"parameter network_config: {self.params.network_config}: {first_line(exc)}") \
-                from None
+        self.network: Any = None   # the PipeNetwork of the theory speeds: from the sim's run info
+        self.sim_run_info: SimRunInfo | None = None
+        self.drivetrain: str | None = None   # from the differential's run info
         self.inputs = TrackInputs()
         self.contact = [ContactLossWatch(self.params.contact_min_force, self.params.contact_loss_debounce)
                         for _ in TRACKS]
@@ -135,21 +121,26 @@ class MonitorNode(Node):
         self.skipped_topics: dict[str, str] = {}
         self.recorder = self._open_recorder() if self.params.record else None
 
-        self.pub_tracks = self.create_publisher(Float64MultiArray, TRACKS_TOPIC, PUB_QOS)
-        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", PUB_QOS)
+        self.pub_tracks = self.create_publisher(Float64MultiArray, api.MONITOR_TRACKS, PUB_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, api.DIAGNOSTICS, PUB_QOS)
         self.tracks_msg = Float64MultiArray()
         self.tracks_msg.layout.dim = [
             MultiArrayDimension(label=",".join(TRACKS), size=3, stride=3 * len(METRIC_FIELDS)),
             MultiArrayDimension(label=",".join(METRIC_FIELDS), size=len(METRIC_FIELDS), stride=len(METRIC_FIELDS)),
         ]
-        self.handlers: dict[str, Callable[[bytes], None]] = {
-            "/clock": self._on_clock, "/joint_states": self._on_joint_states,
-            "/mpc3/track_torque_command": self._on_torque, "/mpc3/progress": self._on_progress,
-            "/mpc3/motor/command": self._on_motor_command,
+        handlers: dict[str, Callable[[bytes], None]] = {
+            api.CLOCK: self._on_clock, api.JOINT_STATES: self._on_joint_states,
+            api.TRACK_TORQUE_COMMAND: self._on_torque, api.PROGRESS: self._on_progress,
+            api.MOTOR_COMMAND: self._on_motor_command, api.SIM_RUN_INFO: self._on_sim_run_info,
+            api.DIFFERENTIAL_RUN_INFO: self._on_differential_run_info,
         }
-        for i, name in enumerate(TRACKS):
-            self.handlers[f"/mpc3/{name}/contact"] = partial(self._on_contact, i)
-            self.handlers[f"/mpc3/{name}/contact_velocity"] = partial(self._on_contact_velocity, i)
+        for i in range(len(TRACKS)):
+            handlers[api.TRACK_CONTACTS[i]] = partial(self._on_contact, i)
+            handlers[api.TRACK_CONTACT_VELOCITIES[i]] = partial(self._on_contact_velocity, i)
+        # keyed by the names as this node resolves them (namespace, remaps)
+        self.handlers = {self.resolve_topic_name(name): h for name, h in handlers.items()}
+        ns = self.get_namespace().rstrip("/")
+        self.own_prefix = f"{ns}/" if ns else "/"   # under a namespace only its topics are recorded
 
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.timers_ = [
@@ -160,7 +151,7 @@ class MonitorNode(Node):
             self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
         self._discover()
         self.get_logger().info(
-            f"monitoring; network {self.params.network_config}; "
+            f"monitoring (network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}); "
             + (f"recording {self.params.storage} bag {self.recorder.path}" if self.recorder else "not recording"))
 
     # ---- set-up ---------------------------------------------------------------------------------------------
@@ -173,10 +164,8 @@ class MonitorNode(Node):
     def _custom_data(self) -> dict[str, str]:
         p = self.params
         data = {
-            "mpc3.network_config": p.network_config, "mpc3.robot_config": p.robot_config,
-            "mpc3.orientation_deg": f"{p.orientation_deg:g}", "mpc3.drivetrain": p.drivetrain,
-            "mpc3.scenario": p.scenario, "mpc3.version": package_version("mpc3_monitor"),
-            "mpc3.git_revision": git_revision(),
+            "mpc3.scenario": p.scenario, "mpc3.version": package_version(api.MONITOR_NODE),
+            "mpc3.git_revision": git_revision(), "mpc3.namespace": self.get_namespace(),
         }
         data.update(environment_custom_data())
         return data
@@ -212,6 +201,8 @@ class MonitorNode(Node):
     def _discover(self) -> None:
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscriptions_ or topic in self.skipped_topics or is_hidden(topic):
+                continue
+            if not topic.startswith(self.own_prefix):
                 continue
             if not self.recorder and topic not in self.handlers:
                 continue
@@ -275,6 +266,23 @@ class MonitorNode(Node):
             ns = c.sec * 1_000_000_000 + c.nanosec
         self.peers.on_clock(time.monotonic(), ns)
 
+    def _on_sim_run_info(self, data: bytes) -> None:
+        """The sim's facts of the run: the theory's network, and the bag's record of network, robot and mu."""
+        info = SimRunInfo.from_json(deserialize_message(data, String).data)
+        self.network = info.pipe_network()
+        self.sim_run_info = info
+        self._set_custom_data({"mpc3.network_config": info.network_config, "mpc3.robot_config": info.robot_config,
+                               "mpc3.orientation_deg": f"{info.orientation_deg:g}"})
+
+    def _on_differential_run_info(self, data: bytes) -> None:
+        info = DifferentialRunInfo.from_json(deserialize_message(data, String).data)
+        self.drivetrain = info.drivetrain
+        self._set_custom_data({"mpc3.drivetrain": info.drivetrain})
+
+    def _set_custom_data(self, values: dict[str, str]) -> None:
+        if self.recorder is not None and self.recorder.is_open:
+            self.recorder.set_custom_data(values)
+
     def _on_torque(self, data: bytes) -> None:
         self.peers.on_torque(time.monotonic())
 
@@ -291,9 +299,10 @@ class MonitorNode(Node):
     def _on_progress(self, data: bytes) -> None:
         values = deserialize_message(data, Float64MultiArray).data
         if len(values) < 3 or not all(math.isfinite(v) for v in values[:3]):
-            self.log.warn("progress", f"ignoring a malformed /mpc3/progress {list(values)[:4]}")
+            self.log.warn("progress", f"ignoring a malformed {api.PROGRESS} {list(values)[:4]}")
             return
-        s, section, mu = float(values[0]), int(values[1]), float(values[2])
+        fields = api.PROGRESS_LAYOUT.read(values)
+        s, section, mu = fields["s"], int(fields["section_index"]), fields["mu"]
         self.inputs.progress = (s, section, mu)
         self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
 
@@ -336,7 +345,7 @@ class MonitorNode(Node):
                                       min_normal_force=self.params.contact_min_force)
         tm = m.evaluate_tracks(x.omega, x.ground, x.slide_x, x.slide_y, x.fx, x.fy, x.fz, thresholds)
         theory = np.full(3, np.nan)
-        if x.progress is not None and np.all(np.isfinite(tm.ground_speed)):
+        if self.network is not None and x.progress is not None and np.all(np.isfinite(tm.ground_speed)):
             s, _, mu = x.progress
             theory = m.theoretical_speeds(self.network, s, mu, m.reference_speed(tm.ground_speed))
         ape = m.absolute_percentage_error(tm.ground_speed, theory)
@@ -348,7 +357,7 @@ class MonitorNode(Node):
         self.metrics_published += 1
 
     def _status(self, name: str, level: int, message: str, values: dict[str, object]) -> DiagnosticStatus:
-        return DiagnosticStatus(level=bytes([level]), name=f"mpc3_monitor: {name}", message=message,
+        return DiagnosticStatus(level=bytes([level]), name=api.MONITOR_STATUS_PREFIX + name, message=message,
                                 hardware_id="mpc3",
                                 values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
 
@@ -384,7 +393,7 @@ class MonitorNode(Node):
         values: dict[str, object] = {"bag": str(self.recorder.path), "storage": self.recorder.storage,
                                      "messages": self.recorder.message_count,
                                      "flushed": self.recorder.flushed_count}
-        values.update({f"count {t}": n for t, n in self.recorder.counts.items()})
+        values.update({api.recorder_count_key(t): n for t, n in self.recorder.counts.items()})
         values.update({f"skipped {t}": why for t, why in self.skipped_topics.items()})
         if self.recorder_error:
             return self._status("recorder", ERROR, f"recording failed: {self.recorder_error}", values)
@@ -431,19 +440,20 @@ def main(args: list[str] | None = None) -> int:
         stop["requested"] = True
 
     # Our own handlers for both signals: the loop then drains the queues and closes the bag before shutdown.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=api.with_clock_remap(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node: MonitorNode | None = None
     executor: Any = None
     try:
-        from mpc3_sim.config import ConfigError
+        from mpc3_common.config import ConfigError
 
         try:
             node = MonitorNode()
         except (StartupError, ConfigError) as exc:
             lines = str(exc).splitlines()
-            rclpy.logging.get_logger("mpc3_monitor").error(
+            rclpy.logging.get_logger(api.MONITOR_NODE).error(
                 lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
             return 2
         executor = make_executor(node.params.executor, node.context)

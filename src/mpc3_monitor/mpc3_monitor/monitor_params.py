@@ -9,18 +9,14 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from mpc3_differential.drivetrains import DRIVETRAINS
-from mpc3_sim.executors import EXECUTORS
-from mpc3_sim.param_table import ParamSpec, by_name, check_all
+from mpc3_common.executors import EXECUTORS
+from mpc3_common.param_table import ParamSpec, by_name, check_all
 
 STORAGES = ("mcap", "sqlite3")
 
 
 SPECS: tuple[ParamSpec, ...] = (
     # what the metrics need
-    ParamSpec("network_config", "networks/paper.yaml",
-              "Pipe network config file for the theory speeds (absolute, relative to the cwd, or to "
-              "share/mpc3_sim/config)."),
     ParamSpec("metrics_rate_hz", 20.0, "Rate of /mpc3/monitor/tracks in sim time (Hz).", 0.1, 1000.0,
               dynamic=True, unit="Hz"),
     ParamSpec("slip_warn_threshold", 0.05,
@@ -61,11 +57,8 @@ SPECS: tuple[ParamSpec, ...] = (
               "On SIGINT/SIGTERM: wall seconds at most to record what is still queued before closing the bag.",
               0.0, 60.0, unit="s"),
     # run description, written to the bag's custom data
-    ParamSpec("scenario", "manual", "Scenario name (bag name and custom data mpc3.scenario)."),
-    ParamSpec("robot_config", "robot.yaml", "Robot config the run used (custom data mpc3.robot_config)."),
-    ParamSpec("orientation_deg", 0.0, "Insertion orientation mu of the run (deg, custom data).", 0.0, 360.0,
-              unit="deg"),
-    ParamSpec("drivetrain", "ood3", "Drivetrain of the run (custom data mpc3.drivetrain).", choices=DRIVETRAINS),
+    ParamSpec("scenario", "manual",
+              "Name of the run: in the default bag name and the bag's custom data mpc3.scenario."),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 
@@ -74,7 +67,6 @@ SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
 class MonitorParams:
     """The parameter values the node runs with (validated)."""
 
-    network_config: str
     metrics_rate_hz: float
     slip_warn_threshold: float
     contact_min_force: float
@@ -93,9 +85,6 @@ class MonitorParams:
     executor: str
     drain_timeout: float
     scenario: str
-    robot_config: str
-    orientation_deg: float
-    drivetrain: str
 
 
 def validate(values: Mapping[str, object]) -> tuple[MonitorParams | None, list[tuple[str, str]]]:

@@ -135,6 +135,14 @@ class BagRecorder:
         self.flush()
         return self
 
+    def set_custom_data(self, values: Mapping[str, str]) -> None:
+        """Add or change custom data of the open bag (metadata.yaml at close; the sidecar for repair at once)."""
+        writer = self._require_open()
+        for key, value in values.items():
+            self.custom_data[str(key)] = str(value)
+            writer.set_custom_data(str(key), str(value))
+        self._write_sidecar()
+
     @property
     def is_open(self) -> bool:
         return self._writer is not None

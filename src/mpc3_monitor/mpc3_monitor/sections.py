@@ -48,7 +48,7 @@ class SectionSpan:
 
 
 def section_spans(network: Any) -> list[SectionSpan]:
-    """The sections of a mpc3_sim.geometry.PipeNetwork (anything with .sections[i].kind/.length, .section_starts)."""
+    """The sections of a mpc3_common.geometry.PipeNetwork (anything with .sections[i].kind/.length, .section_starts)."""
     starts = np.asarray(network.section_starts, dtype=float)
     return [SectionSpan(i, str(sec.kind), float(starts[i]), float(starts[i] + sec.length))
             for i, sec in enumerate(network.sections)]

@@ -6,7 +6,7 @@ centre. On a wall curved along the track (a bend's outer or inner wall) that poi
 about radius x offset / (radius of curvature): +-5.7 mm at the end rollers on the paper's outer wall, so the
 front caster's lever there was measured at 3.9 mm and the rear's at 16 mm, where both are meant to be 10. The
 coupled pair (front = -rear) balances its self-aligning moments only with the short one skidding at its grip
-limit, which turns the body (docs/sim_physics.md, "Why B's front roller skids"). The belt the rollers stand for
+limit, which turns the body (docs/model.md, "Why B's front roller skids"). The belt the rollers stand for
 meets them under their centres, at the same lever fore and aft.
 
 With `roller_yaw.lever: foot` the world adds, on each caster's yaw joint, the torque that moves the roller's

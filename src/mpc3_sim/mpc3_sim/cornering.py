@@ -11,14 +11,15 @@ its slip angle every physics step:
 and lets the ratio follow that with a first-order lag (time_constant), so that a contact which has just stuck
 does not lose its grip in the very next step. The ratio is a limit, not a force: Bullet still solves the
 contact, so the sideways force never overshoots the slip it opposes, at any stiffness (an explicit force
-C_alpha alpha / v would need about 15,000 N s/m here and blow up at 240 Hz; docs/sim_physics.md, "Cornering
+C_alpha alpha / v would need about 15,000 N s/m here and blow up at 240 Hz; docs/model.md, "Cornering
 friction"). Scalar maths on tuples: it runs for nine rollers every physics step, where numpy's per-call cost
 would be most of the work.
 """
 
 from __future__ import annotations
 
-from .config.robot import CorneringConfig
+from mpc3_common.config.robot import CorneringConfig
+
 from .vec3 import Vec, cross, dot, unit_in_plane
 
 AXLE_IN_WALL_MIN = 1e-9   # length of the axle laid into the wall below which it has no direction

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
+from mpc3_common.interfaces import TRACK_NAMES
 
-TRACK_NAMES: tuple[str, str, str] = ("track_a", "track_b", "track_c")
 NS_PER_S = 1_000_000_000
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .config.robot import ModuleConfig
+from mpc3_common.config.robot import ModuleConfig
 
 
 def module_spring_force(compression: float, rate: float, module: ModuleConfig) -> float:

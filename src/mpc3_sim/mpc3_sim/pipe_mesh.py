@@ -13,8 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
-from .geometry import PipeNetwork
+from mpc3_common.geometry import PipeNetwork
 
 
 @dataclass(frozen=True)

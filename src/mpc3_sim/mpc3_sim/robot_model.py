@@ -25,55 +25,56 @@ import math
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from .config.robot import RobotConfig
+from mpc3_common.config.robot import RobotConfig
 
-MODULE_LETTERS = ("a", "b", "c")
+from mpc3_common import interfaces as api
 
 
 @dataclass(frozen=True)
 class ModuleNames:
-    """Joint and link names of one module (letter a, b or c)."""
+    """Joint and link names of one module: `module` (module_X) carries track `track` (track_X, the drive joint)."""
 
-    letter: str
+    module: str
+    track: str
 
     @property
     def slide(self) -> str:
-        return f"module_{self.letter}_slide"
+        return f"{self.module}_slide"
 
     @property
     def tilt(self) -> str:
-        return f"module_{self.letter}_tilt"
+        return f"{self.module}_tilt"
 
     @property
     def drive(self) -> str:
-        return f"track_{self.letter}"
+        return self.track
 
     def roller(self, k: int) -> str:
-        return f"track_{self.letter}_roller_{k}"
+        return f"{self.track}_roller_{k}"
 
     @property
     def carriage_link(self) -> str:
-        return f"module_{self.letter}_carriage"
+        return f"{self.module}_carriage"
 
     @property
     def frame_link(self) -> str:
-        return f"module_{self.letter}_frame"
+        return f"{self.module}_frame"
 
     @property
     def sprocket_link(self) -> str:
-        return f"track_{self.letter}_sprocket"
+        return f"{self.track}_sprocket"
 
     def roller_link(self, k: int) -> str:
-        return f"track_{self.letter}_roller_{k}_link"
+        return f"{self.track}_roller_{k}_link"
 
     def roller_yaw(self, k: int) -> str:
-        return f"track_{self.letter}_roller_{k}_yaw"
+        return f"{self.track}_roller_{k}_yaw"
 
     def roller_fork_link(self, k: int) -> str:
-        return f"track_{self.letter}_roller_{k}_fork"
+        return f"{self.track}_roller_{k}_fork"
 
 
-MODULES = tuple(ModuleNames(letter) for letter in MODULE_LETTERS)
+MODULES = tuple(ModuleNames(m, t) for m, t in zip(api.MODULE_NAMES, api.TRACK_NAMES, strict=True))
 
 
 def module_angle(index: int) -> float:
@@ -90,7 +91,7 @@ def roller_offsets(cfg: RobotConfig) -> list[float]:
 def pivot_roller(cfg: RobotConfig) -> int | None:
     """Index of the roller at the tilt pivot (the middle one of an odd row), which is the track's sprocket and
     turns on the drive joint; None for an even row. Merging the two is exact (one axle, one radius, geared 1:1)
-    and saves the solver a link and a gear constraint per track: a quarter of a physics step (docs/sim_physics.md)."""
+    and saves the solver a link and a gear constraint per track: a quarter of a physics step (docs/model.md)."""
     t = cfg.module.track
     return t.roller_count // 2 if t.roller_count % 2 == 1 else None
 

@@ -10,17 +10,17 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
+from mpc3_common.interfaces import BODY_FRAME, CONTACT_FRAMES, WORLD_FRAME  # noqa: F401  (used by the node)
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from .lockstep import TRACK_NAMES, SimClock
+from mpc3_common import interfaces as api
 
-WORLD_FRAME = "world"
-BODY_FRAME = "base_link"
-PROGRESS_LABELS = ("s", "section_index", "mu", "offset", "stamp")
-CONTACT_FRAMES = tuple(f"{n}_contact" for n in TRACK_NAMES)
+from .lockstep import SimClock
+
+PROGRESS_LABELS = api.PROGRESS_LAYOUT.fields
 
 
 def set_stamp(stamp: Time, stamp_ns: int) -> None:
@@ -137,8 +137,8 @@ class ProgressBuilder:
 
 def diagnostics(stamp_ns: int, level: int, message: str, values: dict[str, object]) -> DiagnosticArray:
     """The sim's one DiagnosticStatus (`mpc3_sim: simulator`), with `values` as key/value strings."""
-    status = DiagnosticStatus(level=bytes([level]), name="mpc3_sim: simulator", message=message,
-                              hardware_id="mpc3_sim")
+    status = DiagnosticStatus(level=bytes([level]), name=api.SIM_STATUS, message=message,
+                              hardware_id=api.SIM_NODE)
     status.values = [KeyValue(key=k, value=_text(v)) for k, v in values.items()]
     msg = DiagnosticArray(status=[status])
     set_stamp(msg.header.stamp, stamp_ns)

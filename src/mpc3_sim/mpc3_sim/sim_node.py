@@ -16,22 +16,24 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import declare_validated, refuse_change
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool, String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
+from mpc3_common import interfaces as api
+
 from . import sim_messages as sm
-from .executors import make_executor
 from .lockstep import (
-    TRACK_NAMES,
     Decimator,
     FactorMeter,
     LatestTorques,
@@ -44,15 +46,10 @@ from .lockstep import (
     parse_torque_command,
 )
 from .markers import RobotMarkers, pipe_markers
-from .param_table import declare_validated, refuse_change
 from .sim_params import SPEC_BY_NAME, SPECS, SimParams, validate, world_settings_values
 
-# Deep writer history: a recorder that stalls for a moment (a loaded 2-core machine) still gets every sample
-# resent (reliable) instead of finding it overwritten; 1000 steps is 8 s of sim at 120 Hz.
-STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
-                        durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+STREAM_QOS = api.STREAM_QOS.profile()
+LATCHED_QOS = api.LATCHED_QOS.profile()
 WARN_PERIOD = 2.0          # s wall, between two warnings of one kind
 DIAGNOSTICS_PERIOD = 1.0   # s wall
 IDLE_SPIN = 0.05           # s wall, executor wait while holding or paused
@@ -78,9 +75,10 @@ class Counters:
 
 def build_world(params: SimParams) -> Any:
     """The SimWorld for these parameters; config problems raise ConfigError (file, key, reason)."""
-    from .config import load_robot, resolve_config_path
-    from .config.network import load_network
-    from .geometry import PipeNetwork
+    from mpc3_common.config import load_robot, resolve_config_path
+    from mpc3_common.config.network import load_network
+    from mpc3_common.geometry import PipeNetwork
+
     from .world import SimWorld, WorldSettings
 
     robot = load_robot(resolve_config_path(params.robot_config))
@@ -100,6 +98,10 @@ class SimNode(Node):
             raise StartupError("parameter use_sim_time: true: the sim is the clock source and must run on "
                                "the wall clock (set it false)")
         self.world, robot, self.network = world_factory(self.params)
+        from mpc3_common.run_info import SimRunInfo
+
+        self.run_info = SimRunInfo.from_files(self.params.network_config, self.params.robot_config,
+                                              self.params.orientation_deg)
         self.clock_ns = SimClock(self.params.physics_rate_hz)
         self.substeps = self.params.substeps
         self.zero = np.zeros(3)
@@ -150,24 +152,23 @@ class SimNode(Node):
                                      event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
     def _make_interfaces(self, robot) -> None:
-        self.pub_clock = self._publisher(sm.Clock, "/clock", STREAM_QOS)
-        self.pub_joints = self._publisher(sm.JointState, "/joint_states", STREAM_QOS)
-        self.pub_odom = self._publisher(sm.Odometry, "/odom", STREAM_QOS)
-        self.pub_wrench = [self._publisher(sm.WrenchStamped, f"/mpc3/{n}/contact", STREAM_QOS)
-                           for n in TRACK_NAMES]
-        self.pub_twist = [self._publisher(sm.TwistStamped, f"/mpc3/{n}/contact_velocity", STREAM_QOS)
-                          for n in TRACK_NAMES]
-        self.pub_progress = self._publisher(sm.Float64MultiArray, "/mpc3/progress", STREAM_QOS)
-        self.pub_finished = self._publisher(Bool, "/mpc3/finished", LATCHED_QOS)
-        self.pub_description = self._publisher(String, "/robot_description", LATCHED_QOS)
-        self.pub_pipe = self._publisher(MarkerArray, "/mpc3/pipe_markers", LATCHED_QOS)
-        self.pub_robot_markers = self._publisher(MarkerArray, "/mpc3/robot_markers", STREAM_QOS)
-        self.pub_diag = self._publisher(sm.DiagnosticArray, "/diagnostics", STREAM_QOS)
-        self.sub_torque = self.create_subscription(sm.JointState, "/mpc3/track_torque_command",
+        self.pub_clock = self._publisher(sm.Clock, api.CLOCK, STREAM_QOS)
+        self.pub_joints = self._publisher(sm.JointState, api.JOINT_STATES, STREAM_QOS)
+        self.pub_odom = self._publisher(sm.Odometry, api.ODOM, STREAM_QOS)
+        self.pub_wrench = [self._publisher(sm.WrenchStamped, t, STREAM_QOS) for t in api.TRACK_CONTACTS]
+        self.pub_twist = [self._publisher(sm.TwistStamped, t, STREAM_QOS) for t in api.TRACK_CONTACT_VELOCITIES]
+        self.pub_progress = self._publisher(sm.Float64MultiArray, api.PROGRESS, STREAM_QOS)
+        self.pub_finished = self._publisher(Bool, api.FINISHED, LATCHED_QOS)
+        self.pub_description = self._publisher(String, api.ROBOT_DESCRIPTION, LATCHED_QOS)
+        self.pub_run_info = self._publisher(String, api.SIM_RUN_INFO, LATCHED_QOS)
+        self.pub_pipe = self._publisher(MarkerArray, api.PIPE_MARKERS, LATCHED_QOS)
+        self.pub_robot_markers = self._publisher(MarkerArray, api.ROBOT_MARKERS, STREAM_QOS)
+        self.pub_diag = self._publisher(sm.DiagnosticArray, api.DIAGNOSTICS, api.DIAGNOSTICS_QOS.profile())
+        self.sub_torque = self.create_subscription(sm.JointState, api.TRACK_TORQUE_COMMAND,
                                                    self._on_torque, STREAM_QOS)
-        self.create_service(Trigger, "~/reset", self._on_reset)
-        self.create_service(Trigger, "~/pause", self._on_pause)
-        self.create_service(Trigger, "~/resume", self._on_resume)
+        self.create_service(Trigger, api.RESET_SERVICE, self._on_reset)
+        self.create_service(Trigger, api.PAUSE_SERVICE, self._on_pause)
+        self.create_service(Trigger, api.RESUME_SERVICE, self._on_resume)
 
         self.msg_clock = sm.ClockBuilder()
         self.msg_joints = sm.JointStateBuilder(self.world.joint_names)
@@ -180,6 +181,7 @@ class SimNode(Node):
             (m.roller_span + 2 * m.track.roller_radius, 0.02, 2 * m.track.roller_radius))
 
         self.pub_description.publish(String(data=self.world.urdf))
+        self.pub_run_info.publish(String(data=self.run_info.to_json()))
         vertices, triangles = self.world.pipe_mesh()
         centreline = self.network.positions(self.network.sample(CENTRELINE_STEP))
         self.pub_pipe.publish(pipe_markers(vertices, triangles, centreline))
@@ -285,7 +287,7 @@ class SimNode(Node):
         lockstep = self.params.mode == "lockstep"
         if lockstep and not self.paused:
             self.get_logger().info("holding until a torque publisher (the differential) is matched on "
-                                   "/mpc3/track_torque_command")
+                                   f"{self.resolve_topic_name(api.TRACK_TORQUE_COMMAND)}")
         while not self.stop_requested and self.context.ok():
             if self.paused:
                 self._spin(IDLE_SPIN)
@@ -470,12 +472,13 @@ def main(args: list[str] | None = None) -> int:
 
     # Our own SIGINT/SIGTERM handlers only raise a flag the loop checks: rclpy's default handlers would shut the
     # context down under our feet (a signal during start-up then fails inside create_publisher).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=api.with_clock_remap(sys.argv if args is None else args),
+               signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     code = 0
     try:
-        from .config import ConfigError
+        from mpc3_common.config import ConfigError
         try:
             node = SimNode()
         except (StartupError, ConfigError) as exc:

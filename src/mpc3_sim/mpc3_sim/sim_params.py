@@ -9,18 +9,19 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .executors import EXECUTORS
+from mpc3_common.executors import EXECUTORS
+from mpc3_common.param_table import ParamSpec, by_name, check_all, check_named
+
 from .lockstep import substeps_per_control
-from .param_table import ParamSpec, by_name, check_all, check_named
 
 MODES = ("lockstep", "realtime")
 
 
 SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("robot_config", "robot.yaml",
-              "Robot config file (absolute, relative to the cwd, or to share/mpc3_sim/config)."),
+              "Robot config file (absolute, relative to the cwd, or to share/mpc3_common/config)."),
     ParamSpec("network_config", "networks/paper.yaml",
-              "Pipe network config file (absolute, relative to the cwd, or to share/mpc3_sim/config)."),
+              "Pipe network config file (absolute, relative to the cwd, or to share/mpc3_common/config)."),
     ParamSpec("orientation_deg", 0.0,
               "Orientation mu of track A about the pipe axis at insertion, measured from the start normal (deg).",
               0.0, 360.0, high_open=True, unit="deg"),
@@ -29,7 +30,7 @@ SPECS: tuple[ParamSpec, ...] = (
               choices=MODES),
     ParamSpec("physics_rate_hz", 240.0, "Physics step rate (Hz); one physics step is 1/rate s of sim time.",
               10.0, 10000.0, unit="Hz"),
-    ParamSpec("control_rate_hz", 240.0,
+    ParamSpec("control_rate_hz", 30.0,
               "Rate of /clock, /joint_states and torque commands (Hz); must divide physics_rate_hz.",
               1.0, 10000.0, unit="Hz"),
     ParamSpec("solver_iterations", 80, "PyBullet constraint solver iterations per physics step.", 1, 1000),
@@ -46,7 +47,7 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("torque_timeout", 0.25,
               "Wall-clock seconds: lockstep waits this long for a step's torque reply before stepping limp; "
               "realtime holds torques this long before going limp.", 0.001, 60.0, dynamic=True, unit="s"),
-    ParamSpec("state_publish_rate_hz", 60.0,
+    ParamSpec("state_publish_rate_hz", 30.0,
               "Rate of /odom, contacts and /mpc3/progress in sim time (Hz); at most the control rate.",
               0.0, 10000.0, unit="Hz"),
     ParamSpec("marker_rate_hz", 10.0, "Rate of /mpc3/robot_markers in sim time (Hz); 0 turns them off.",

@@ -15,12 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
+from mpc3_common.config.robot import RobotConfig
+from mpc3_common.geometry import PipeNetwork
 
 from . import contacts as contact_math
 from .caster_lever import slide_torque
-from .config.robot import RobotConfig
 from .cornering import across_track, cornering_ratio, follow, roller_slip, slip_angle
-from .geometry import PipeNetwork
 from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, roller_offsets, yawed_rollers
@@ -144,7 +144,7 @@ def insertion_rotation(network: PipeNetwork, s: float, mu: float) -> np.ndarray:
 
 
 class SimWorld:
-    """The robot in the pipe; see README.md ("The ROS graph") and docs/sim_physics.md."""
+    """The robot in the pipe; see docs/architecture.md and docs/model.md."""
 
     def __init__(self, robot: RobotConfig, network: PipeNetwork, orientation_deg: float,
                  settings: WorldSettings = WorldSettings(), start_s: float | None = None) -> None:

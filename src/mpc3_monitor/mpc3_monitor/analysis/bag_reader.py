@@ -16,17 +16,24 @@ from typing import Any
 
 import numpy as np
 import yaml
+from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
+
+from mpc3_common import interfaces as api
 
 from ..metrics import MODULE_SLIDE_JOINTS, TRACK_NAMES
 
-JOINT_STATES = "/joint_states"
-PROGRESS = "/mpc3/progress"
-ODOM = "/odom"
-MOTOR_STATE = "/mpc3/motor/state"
-CONTACT = tuple(f"/mpc3/{name}/contact" for name in TRACK_NAMES)
-CONTACT_VELOCITY = tuple(f"/mpc3/{name}/contact_velocity" for name in TRACK_NAMES)
+# The topics as a suite in the root namespace records them; a bag recorded under a namespace (custom data
+# mpc3.namespace) has them under that namespace, and the reader maps them back.
+JOINT_STATES = api.resolve(api.JOINT_STATES)
+PROGRESS = api.resolve(api.PROGRESS)
+ODOM = api.resolve(api.ODOM)
+MOTOR_STATE = api.resolve(api.MOTOR_STATE)
+SIM_RUN_INFO = api.resolve(api.SIM_RUN_INFO)
+DIFFERENTIAL_RUN_INFO = api.resolve(api.DIFFERENTIAL_RUN_INFO)
+CONTACT = tuple(api.resolve(t) for t in api.TRACK_CONTACTS)
+CONTACT_VELOCITY = tuple(api.resolve(t) for t in api.TRACK_CONTACT_VELOCITIES)
 REQUIRED_TOPICS: tuple[str, ...] = (JOINT_STATES, PROGRESS, *CONTACT, *CONTACT_VELOCITY, ODOM)
-OPTIONAL_TOPICS: tuple[str, ...] = (MOTOR_STATE,)
+OPTIONAL_TOPICS: tuple[str, ...] = (MOTOR_STATE, SIM_RUN_INFO, DIFFERENTIAL_RUN_INFO)
 
 
 class AnalysisError(Exception):
@@ -59,6 +66,8 @@ class BagData:
     motor_speed: np.ndarray | None = None  # rad/s, input shaft
     motor_torque: np.ndarray | None = None  # N m
     message_counts: dict[str, int] = field(default_factory=dict)
+    sim_run_info: SimRunInfo | None = None   # what the sim said it ran (network, robot, orientation)
+    drivetrain: str | None = None            # what the differential said it ran
 
     def __len__(self) -> int:
         return int(self.t.shape[0])
@@ -168,12 +177,18 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
     custom = _custom_data(reader, path)
     if reader.message_count == 0:
         raise BagError(f"{path}: empty bag (no messages)")
-    counts = {topic: info.msgcount for topic, info in reader.topics.items()}
+    prefix = custom.get("mpc3.namespace", "/").rstrip("/")
+
+    def canonical(topic: str) -> str:
+        """The bag's topic as the root namespace names it."""
+        return topic[len(prefix):] if prefix and topic.startswith(prefix + "/") else topic
+
+    counts = {canonical(topic): info.msgcount for topic, info in reader.topics.items()}
     missing = [topic for topic in REQUIRED_TOPICS if counts.get(topic, 0) == 0]
     if missing:
         raise BagError(f"{path}: bag lacks the topics {', '.join(missing)}")
     wanted = set(REQUIRED_TOPICS) | {t for t in OPTIONAL_TOPICS if counts.get(t, 0) > 0}
-    connections = [c for c in reader.connections if c.topic in wanted]
+    connections = [c for c in reader.connections if canonical(c.topic) in wanted]
     series = {topic: _Series() for topic in wanted}
     js_log: list[float] = []
     progress_log: list[float] = []
@@ -211,8 +226,23 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
         series[MOTOR_STATE].add(_stamp(msg), [float(msg.velocity[0]) if len(msg.velocity) else float("nan"),
                                               float(msg.effort[0]) if len(msg.effort) else float("nan")])
 
+    run_info: dict[str, Any] = {}
+
+    def sim_info(msg: Any, log: float) -> None:
+        try:
+            run_info["sim"] = SimRunInfo.from_json(msg.data)
+        except RunInfoError as exc:
+            raise BagError(f"{path}: {exc}") from None
+
+    def differential_info(msg: Any, log: float) -> None:
+        try:
+            run_info["drivetrain"] = DifferentialRunInfo.from_json(msg.data).drivetrain
+        except RunInfoError as exc:
+            raise BagError(f"{path}: {exc}") from None
+
     handlers[JOINT_STATES], handlers[PROGRESS], handlers[ODOM], handlers[MOTOR_STATE] = (
         joint_states, progress_msg, odom, motor)
+    handlers[SIM_RUN_INFO], handlers[DIFFERENTIAL_RUN_INFO] = sim_info, differential_info
     for topic in CONTACT:
         handlers[topic] = contact(topic)
     for topic in CONTACT_VELOCITY:
@@ -224,7 +254,7 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
         for conn, log_ns, raw in reader.messages(connections=connections):
             try:
                 msg = typestore.deserialize_cdr(raw, conn.msgtype)
-                handlers[conn.topic](msg, log_ns * 1e-9)
+                handlers[canonical(conn.topic)](msg, log_ns * 1e-9)
             except Exception as exc:
                 raise BagError(f"{path}: cannot decode a {conn.msgtype} message on {conn.topic} "
                                f"({_one_line(exc)})") from None
@@ -235,7 +265,8 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
         raise BagError(f"{path}: cannot read the messages ({type(exc).__name__}: {_one_line(exc)})") from None
     finally:
         bar.close()
-    return _assemble(path, custom, series, np.asarray(js_log), counts, track_index)
+    return replace(_assemble(path, custom, series, np.asarray(js_log), counts, track_index),
+                   sim_run_info=run_info.get("sim"), drivetrain=run_info.get("drivetrain"))
 
 
 def _assemble(path: Path, custom: dict[str, str], series: dict[str, _Series], js_log: np.ndarray,

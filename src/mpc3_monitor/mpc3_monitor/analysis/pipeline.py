@@ -44,7 +44,7 @@ class AnalysisOptions:
 @dataclass(frozen=True)
 class RunParameters:
     network_path: Path
-    network: Any  # mpc3_sim.geometry.PipeNetwork
+    network: Any  # mpc3_common.geometry.PipeNetwork
     orientation: float | None  # rad; None: the measured mu series
     robot_length: float  # m
     sprocket_diameter: float  # m
@@ -52,7 +52,7 @@ class RunParameters:
     scenario: str
     speed: float | None  # m/s, None: from the track speeds
     sources: dict[str, str] = field(default_factory=dict)  # where each value came from
-    scenario_config: Any | None = None  # mpc3_sim.config.scenario.ScenarioConfig the bag names, if found
+    scenario_config: Any | None = None  # mpc3_common.config.scenario.ScenarioConfig the bag names, if found
 
 
 @dataclass(frozen=True)
@@ -114,8 +114,8 @@ def _float(text: str | None, what: str, bag: Path) -> float | None:
 
 
 def _load_network(path_text: str, source: str) -> tuple[Path, Any]:
-    from mpc3_sim.config import ConfigError, load_network, resolve_config_path
-    from mpc3_sim.geometry import PipeNetwork
+    from mpc3_common.config import ConfigError, load_network, resolve_config_path
+    from mpc3_common.geometry import PipeNetwork
 
     try:
         path = resolve_config_path(path_text)
@@ -127,8 +127,8 @@ def _load_network(path_text: str, source: str) -> tuple[Path, Any]:
 
 
 def _scenario_file(name: str) -> Any | None:
-    from mpc3_sim.config import ConfigError, resolve_config_path
-    from mpc3_sim.config.scenario import load_scenario
+    from mpc3_common.config import ConfigError, resolve_config_path
+    from mpc3_common.config.scenario import load_scenario
 
     for candidate in (name, f"scenarios/{name}.yaml"):
         try:
@@ -142,14 +142,22 @@ def _scenario_file(name: str) -> Any | None:
 
 def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParameters, list[str]]:
     """The run's parameters: CLI options first, then the bag's custom data, then the fallbacks (with warnings)."""
-    from mpc3_sim.config import ConfigError, load_robot, resolve_config_path
+    from mpc3_common.config import ConfigError, load_robot, resolve_config_path
 
     custom, bag, warnings, sources = data.custom, data.path, [], {}
     scenario_name = custom.get("mpc3.scenario", "")
     scenario = _scenario_file(scenario_name) if scenario_name else None
 
+    sim_info = data.sim_run_info
+    network_path = network = None
     if options.network is not None:
         network_text, sources["network"] = options.network, "--network"
+    elif sim_info is not None:
+        network_text, sources["network"] = sim_info.network_config, "the sim's /mpc3/sim/run_info in the bag"
+        try:
+            network_path, network = Path(sim_info.network_config), sim_info.pipe_network()
+        except ValueError as exc:
+            raise AnalysisError(f"{bag}: {exc}") from None
     elif "mpc3.network_config" in custom:
         network_text, sources["network"] = custom["mpc3.network_config"], "bag custom data mpc3.network_config"
     elif scenario is not None:
@@ -157,13 +165,17 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
     else:
         raise AnalysisError(f"{bag}: the bag does not name its network (custom data mpc3.network_config); "
                             "give --network FILE")
-    network_path, network = _load_network(network_text, sources["network"])
+    if network is None:
+        network_path, network = _load_network(network_text, sources["network"])
 
     orientation: float | None
     if options.measured_mu:
         orientation, sources["orientation"] = None, "--measured-mu"
     elif options.orientation_deg is not None:
         orientation, sources["orientation"] = math.radians(options.orientation_deg), "--orientation-deg"
+    elif sim_info is not None:
+        orientation, sources["orientation"] = (math.radians(sim_info.orientation_deg),
+                                               "the sim's /mpc3/sim/run_info in the bag")
     elif (deg := _float(custom.get("mpc3.orientation_deg"), "mpc3.orientation_deg", bag)) is not None:
         orientation, sources["orientation"] = math.radians(deg), "bag custom data mpc3.orientation_deg"
     elif scenario is not None:
@@ -172,7 +184,8 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
         orientation, sources["orientation"] = None, "measured (/mpc3/progress)"
         warnings.append("no orientation in the bag's custom data: theory at the mu measured in /mpc3/progress")
 
-    robot_text = options.robot or custom.get("mpc3.robot_config") or (scenario.robot if scenario else "robot.yaml")
+    robot_text = (options.robot or (sim_info.robot_config if sim_info else None) or custom.get("mpc3.robot_config")
+                  or (scenario.robot if scenario else "robot.yaml"))
     try:
         robot = load_robot(resolve_config_path(robot_text))
         robot_length, sprocket = robot.body.length, 2.0 * robot.module.track.sprocket_radius
@@ -192,7 +205,7 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
 
     params = RunParameters(
         network_path=network_path, network=network, orientation=orientation, robot_length=robot_length,
-        sprocket_diameter=sprocket, drivetrain=options_or(custom.get("mpc3.drivetrain"),
+        sprocket_diameter=sprocket, drivetrain=options_or(data.drivetrain or custom.get("mpc3.drivetrain"),
                                                           scenario.drivetrain if scenario else "unknown"),
         scenario=scenario_name or bag.name, speed=speed, sources=sources, scenario_config=scenario)
     return params, warnings
@@ -218,7 +231,7 @@ def stall_verdict(t: np.ndarray, s: np.ndarray, scenario: Any) -> tuple[float, f
     """(t, s) of the first sample at which the scenario runner's stall check (health.StallWatch with the scenario's
     stop.stall_distance and stop.stall_time, the motor commanded by its profile) calls the robot stalled; None if
     it never does. t is sim time (s), as in /mpc3/progress."""
-    from mpc3_sim.config.scenario import profile_speed
+    from mpc3_common.config.scenario import profile_speed
 
     from ..health import StallWatch
 
@@ -256,7 +269,7 @@ def section_indices(network: Any, s: np.ndarray) -> np.ndarray:
 
 def _traversal(t: np.ndarray, s: np.ndarray, running: np.ndarray, velocity: np.ndarray, network: Any,
                robot_length: float, nominal: float) -> Traversal:
-    from mpc3_sim.kinematics import robot_path_length
+    from mpc3_common.kinematics import robot_path_length
 
     path_length = robot_path_length(network, robot_length)
     s_start, s_end = robot_length / 2.0, network.length - robot_length / 2.0

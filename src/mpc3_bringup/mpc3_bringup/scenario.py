@@ -1,6 +1,6 @@
 """Scenario runner: start the three nodes as `ros2 run` would, drive the motor topic, stop, analyse the bag.
 
-    ros2 run mpc3_monitor scenario config/scenarios/paper_mu0.yaml [--drivetrain rigid] [--orientation-deg 30]
+    ros2 run mpc3_bringup scenario config/scenarios/paper_mu0.yaml [--drivetrain rigid] [--orientation-deg 30]
 
 The runner is an ordinary ROS 2 user of the suite: it publishes `/mpc3/motor/command` (std_msgs/Float64) as
 `ros2 topic pub` would, and watches `/mpc3/progress` (which carries its step's sim time) and `/mpc3/finished`.
@@ -18,11 +18,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mpc3_sim.config import ConfigError, config_dir, resolve_config_path
-from mpc3_sim.config.scenario import ScenarioConfig, load_scenario, profile_speed
+from mpc3_common.config import ConfigError, config_dir, resolve_config_path
+from mpc3_common.config.scenario import ScenarioConfig, load_scenario, profile_speed
+from mpc3_monitor.health import StallWatch
+
+from mpc3_common import interfaces as api
 
 from .discovery_profile import quick_discovery
-from .health import StallWatch
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
 from .service_call import ServiceCallError, call_service
 
@@ -67,15 +69,9 @@ def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> d
         # The runner resumes the sim once the recorder subscribes to its topics, so the bag has the first step.
         "start_paused": True,
     }
-    differential = {
-        "drivetrain": scenario.drivetrain, "network_config": network,
-        "design_orientation_deg": scenario.design_orientation_deg,
-    }
-    monitor = {
-        "bag_path": str(bag), "storage": scenario.storage, "scenario": scenario.name,
-        "orientation_deg": scenario.orientation_deg, "drivetrain": scenario.drivetrain,
-        "network_config": network, "robot_config": robot,
-    }
+    # each fact of the run is set once, on the node that owns it (the others read it from that node)
+    differential = {"drivetrain": scenario.drivetrain, "design_orientation_deg": scenario.design_orientation_deg}
+    monitor = {"bag_path": str(bag), "storage": scenario.storage, "scenario": scenario.name}
     return {
         "monitor": ros2_run_command("mpc3_monitor", "monitor_node", [_params_file("monitor")], monitor, env=env),
         "differential": ros2_run_command("mpc3_differential", "differential_node",
@@ -93,15 +89,16 @@ def default_bag_path(runs_dir: Path, scenario: ScenarioConfig, drivetrain: str) 
     return path
 
 
-COMMAND_TOPIC = "/mpc3/motor/command"
-DIFFERENTIAL_NODE = "mpc3_differential"   # node name, and the hardware_id of its diagnostics
-RECORDER_STATUS = "mpc3_monitor: recorder"   # the monitor's diagnostics status with its per-topic counts
-SETTLE_TOPICS = ("/joint_states", "/mpc3/progress")   # what the analysis reads every step of
+COMMAND_TOPIC = api.resolve(api.MOTOR_COMMAND)
+DIFFERENTIAL_NODE = api.DIFFERENTIAL_NODE   # node name, and the hardware_id of its diagnostics
+RECORDER_STATUS = api.RECORDER_STATUS   # the monitor's diagnostics status with its per-topic counts
+SETTLE_TOPICS = (api.resolve(api.JOINT_STATES), api.resolve(api.PROGRESS))   # what the analysis reads every step of
 RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
 FIRST_COMMAND_RESEND = 1.0   # s wall between two sends of the first motor command until the differential reports it
 # Topics the recorder must have subscribed before the sim takes its first step.
-RECORDED_FIRST = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/progress", "/odom",
-                  "/mpc3/track_a/contact", "/mpc3/track_a/contact_velocity")
+RECORDED_FIRST = tuple(api.resolve(t) for t in (
+    api.CLOCK, api.JOINT_STATES, api.TRACK_TORQUE_COMMAND, api.PROGRESS, api.ODOM, api.SIM_RUN_INFO,
+    api.TRACK_CONTACTS[0], api.TRACK_CONTACT_VELOCITIES[0]))
 
 
 class _Watcher:
@@ -110,36 +107,34 @@ class _Watcher:
     def __init__(self, context, stall: StallWatch, commanded: Callable[[float], bool]):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from mpc3_sim.executors import make_executor
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from mpc3_common.executors import make_executor
         from std_msgs.msg import Bool, Float64, Float64MultiArray
 
-        self.node = rclpy.create_node("mpc3_scenario_runner", context=context)
+        self.node = rclpy.create_node(api.RUNNER_NODE, context=context)
         # the C++ EventsExecutor: the runner shares the two cores with the lockstep nodes, so its callbacks
         # should cost as little CPU as theirs
         self.executor = make_executor("events", context)
         self.executor.add_node(self.node)
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.command_pub = self.node.create_publisher(Float64, COMMAND_TOPIC, reliable)
+        reliable = api.COMMAND_QOS.profile()
+        latched = api.LATCHED_QOS.profile()
+        self.command_pub = self.node.create_publisher(Float64, api.MOTOR_COMMAND, reliable)
         self.sim_time = 0.0         # s, the stamp of the latest progress sample: no /clock subscription, whose
         # every-control-step callbacks (240 Hz against progress's 30) cost the lockstep nodes' cores
-        self.progress: list[float] = [0.0, 0.0, 0.0, 0.0]
+        self.progress: dict[str, float] = api.PROGRESS_LAYOUT.read([0.0] * api.PROGRESS_LAYOUT.size)
         self.finished = False
         self.callbacks = 0          # callbacks served so far: spin_once stops once a pass serves none
         self._float64 = Float64
         # every progress sample, in order: the stall check runs on each one at its own stamp, so its verdict does not
         # depend on how often this process gets the CPU
-        every = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        every = api.STREAM_QOS.profile()
         self.stall = stall
         self.stalled_at: tuple[float, float, int] | None = None   # (t, s, section) of the first stalled sample
         self._commanded = commanded
-        self.node.create_subscription(Float64MultiArray, "/mpc3/progress", self._on_progress, every)
-        self.node.create_subscription(Bool, "/mpc3/finished", self._on_finished, latched)
+        self.node.create_subscription(Float64MultiArray, api.PROGRESS, self._on_progress, every)
+        self.node.create_subscription(Bool, api.FINISHED, self._on_finished, latched)
         self.differential_status: dict[str, str] = {}   # key -> value of the differential's latest diagnostics
         self.recorder_reports: list[tuple[int, ...]] = []  # the monitor's recorder counts of SETTLE_TOPICS, in order
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, reliable)
+        self.node.create_subscription(DiagnosticArray, api.DIAGNOSTICS, self._on_diagnostics, reliable)
 
     def _on_diagnostics(self, msg) -> None:
         self.callbacks += 1
@@ -148,17 +143,18 @@ class _Watcher:
                 self.differential_status = {kv.key: kv.value for kv in status.values}
             elif status.name == RECORDER_STATUS:
                 values = {kv.key: kv.value for kv in status.values}
-                self.recorder_reports.append(tuple(int(values.get(f"count {t}", "0")) for t in SETTLE_TOPICS))
+                self.recorder_reports.append(tuple(int(values.get(api.recorder_count_key(t), "0"))
+                                                   for t in SETTLE_TOPICS))
 
     def _on_progress(self, msg) -> None:
         self.callbacks += 1
-        self.progress = list(msg.data)
-        if len(msg.data) >= 5:
-            t = float(msg.data[4])        # the step's sim time
+        self.progress = p = api.PROGRESS_LAYOUT.read(msg.data)
+        t, s = p["stamp"], p["s"]       # the step's sim time, the arc length
+        if t == t:                      # not NaN: a complete sample
             self.sim_time = t
-            self.stall.update(t, float(msg.data[0]), self._commanded(t))
+            self.stall.update(t, s, self._commanded(t))
             if self.stall.stalled and self.stalled_at is None:
-                self.stalled_at = (t, float(msg.data[0]), int(msg.data[1]))   # the sample that decided it
+                self.stalled_at = (t, s, int(p["section_index"]))   # the sample that decided it
 
     def _on_finished(self, msg) -> None:
         self.callbacks += 1
@@ -192,7 +188,7 @@ def _check_alive(procs: dict, logs: dict[str, Path]) -> None:
 
 def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST) -> bool:
     """True once the monitor (the recorder) subscribes to every one of `topics`."""
-    return all(any(info.node_name == "mpc3_monitor" for info in node.get_subscriptions_info_by_topic(t))
+    return all(any(info.node_name == api.MONITOR_NODE for info in node.get_subscriptions_info_by_topic(t))
                for t in topics)
 
 
@@ -211,7 +207,7 @@ def call_sim_service(node, spin, service: str, timeout: float) -> None:
 
 
 def resume_sim(node, spin, timeout: float) -> None:
-    call_sim_service(node, spin, "/mpc3_sim/resume", timeout)
+    call_sim_service(node, spin, api.node_service(api.RESUME_SERVICE, api.SIM_NODE), timeout)
 
 
 def recording_settled(reports: list[tuple[int, ...]], since: int) -> bool:
@@ -223,7 +219,7 @@ def finish_recording(node, spin, reports: list[tuple[int, ...]], timeout: float)
     """Pause the sim and wait until the recorder has everything it sent (recording_settled), so the bag holds
     every step up to the stop condition: a message still in flight when the sim exits is lost. False if that
     took longer than `timeout` s."""
-    call_sim_service(node, spin, "/mpc3_sim/pause", timeout)
+    call_sim_service(node, spin, api.node_service(api.PAUSE_SERVICE, api.SIM_NODE), timeout)
     since = len(reports)
     deadline = time.monotonic() + timeout
     while not recording_settled(reports, since):
@@ -235,7 +231,7 @@ def finish_recording(node, spin, reports: list[tuple[int, ...]], timeout: float)
 
 def command_taken(status: dict[str, str]) -> bool:
     """True once the differential's diagnostics (`status`: key -> value) show that a motor command arrived."""
-    return status.get("command age (s)", "never") != "never"
+    return status.get(api.KEY_COMMAND_AGE, api.COMMAND_AGE_NEVER) != api.COMMAND_AGE_NEVER
 
 
 def resending(send: Callable[[], None], done: Callable[[], bool], period: float,
@@ -317,8 +313,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     env["PYTHONUNBUFFERED"] = "1"
     log_dir.mkdir(parents=True, exist_ok=True)
     commands = node_commands(scenario, bag, env)
-    from mpc3_sim.config import load_network
-    from mpc3_sim.geometry import PipeNetwork
+    from mpc3_common.config import load_network
+    from mpc3_common.geometry import PipeNetwork
 
     network = PipeNetwork.from_config(load_network(resolve_config_path(scenario.network)))
     context = rclpy.Context()
@@ -350,8 +346,9 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 next_command = now + 1.0 / command_rate_hz
             watcher.spin_once(0.02)
             _check_alive(procs, logs)
-            t, s = watcher.sim_time, watcher.progress[0]
-            section = int(watcher.progress[1]) if len(watcher.progress) > 1 else 0
+            t, s = watcher.sim_time, watcher.progress["s"]
+            index = watcher.progress["section_index"]
+            section = int(index) if index == index else 0   # NaN: a sample without it
             if now >= next_refresh:
                 next_refresh = now + 0.1
                 bar.n = round(min(max(s, 0.0), network.length), 3)
@@ -372,7 +369,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
             if now - wall_start > scenario.stop.max_wall_time:
                 raise ScenarioFailedError(f"wall-time limit {scenario.stop.max_wall_time} s reached at t = {t:.2f} s")
         wall = time.monotonic() - wall_start
-        final_t, final_s = watcher.sim_time, watcher.progress[0]
+        final_t, final_s = watcher.sim_time, watcher.progress["s"]
         if not finish_recording(watcher.node, watcher.spin_once, watcher.recorder_reports, RECORDING_SETTLE_TIMEOUT):
             print(f"warning: the recorder did not settle within {RECORDING_SETTLE_TIMEOUT:g} s of pausing the sim: "
                   "the bag may miss the last steps", file=sys.stderr)
@@ -487,7 +484,7 @@ def main(argv: list[str] | None = None) -> int:
           f"({result.wall_time:.1f} s wall, {result.real_time_factor:.1f}x real time), s = {result.final_s:.3f} m")
     print(f"bag: {result.bag}")
     if not args.no_analysis:
-        from .analysis import analyze_bags, print_report
+        from mpc3_monitor.analysis import analyze_bags, print_report
 
         report = analyze_bags([result.bag], result.out_dir)
         print_report(report)

@@ -15,7 +15,7 @@ from collections.abc import Iterator, MutableMapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from mpc3_sim.config import config_dir
+from mpc3_common.config import config_dir
 
 PROFILES_VAR = "FASTRTPS_DEFAULT_PROFILES_FILE"    # the one name Fast DDS 2.14 reads (not FASTDDS_...)
 

@@ -18,7 +18,8 @@ import numpy as np
 if TYPE_CHECKING:
     from .geometry import PipeNetwork
 
-TRACK_NAMES = ("track_a", "track_b", "track_c")
+from .interfaces import TRACK_NAMES  # noqa: F401  (the order of every per-track array here)
+
 TRACK_SPACING = 2.0 * math.pi / 3.0  # rad between neighbouring tracks about the pipe axis
 
 
@@ -50,7 +51,7 @@ def roller_heading(bend_radius: float, contact_radius: float, mu: float, x: floa
 
     The path (radius R - r cos) turns under the track about the wall normal by sin(mu_i - theta) / (R - r cos)
     rad per metre (its geodesic curvature): zero on the inner and outer side, largest on the flanks. A rigid row of
-    rollers has to skid sideways by that angle; the casters of the model steer it (docs/sim_physics.md).
+    rollers has to skid sideways by that angle; the casters of the model steer it (docs/model.md).
     """
     alpha = track_angles(mu) - plane
     return np.arctan(float(x) * np.sin(alpha) / track_path_radius(bend_radius, contact_radius, mu, plane))
@@ -98,7 +99,7 @@ def rigid_row_track_speeds(v: float, bend_radius: float, pipe_radius: float, mu:
     Kim's law assumes each track touches at its middle, on the path of radius R - r cos(mu_i - theta). A straight
     row does so only on the inner (convex) half of the wall; on the outer (concave) half its end rollers touch,
     farther from the bend's axis. The difference is what the simplification itself costs against Kim
-    (docs/sim_physics.md, "Kim's law and a row of three rollers").
+    (docs/model.md, "Kim's law and a row of three rollers").
     """
     radii = []
     for alpha in track_angles(mu) - plane:

@@ -1,7 +1,7 @@
 """The sweep: every drivetrain at every orientation on the paper network (and the low-friction one), then
 docs/results.md generated from the bags.
 
-    ros2 run mpc3_monitor sweep [--drivetrains ood3,rigid,mrinspect,predefined] [--orientations 0,30,60]
+    ros2 run mpc3_bringup sweep [--drivetrains ood3,rigid,mrinspect,predefined] [--orientations 0,30,60]
                                 [--jobs 2] [--runs-dir runs/sweep-<date>] [--out docs] [--quick]
 
 Each run is the installed `scenario` executable in a subprocess with its own ROS_DOMAIN_ID (domain base + run
@@ -23,7 +23,10 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from .cli_types import positive_float, positive_int
+from mpc3_common.cli_types import positive_float, positive_int
+
+from mpc3_common import interfaces as api
+
 from .results_report import (
     LOW_FRICTION_FAMILY,
     PAPER_FAMILY,
@@ -34,7 +37,7 @@ from .results_report import (
 )
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
-DRIVETRAINS = ("ood3", "rigid", "mrinspect", "predefined")
+DRIVETRAINS = api.DRIVETRAINS
 ORIENTATIONS_DEG = (0.0, 30.0, 60.0)
 LOW_FRICTION_SCENARIO = "low_friction_mu0"
 DOMAIN_BASE = 40
@@ -167,7 +170,7 @@ def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures
                      design_orientation: Callable[[Job], float | None] = lambda job: None) -> list[ReportRun]:
     """Analyse every bag that exists (a failed run's bag too: a stalled robot is a result), one at a time so
     that one bad bag does not lose the others."""
-    from .analysis import AnalysisError, AnalysisOptions, analyze_bags
+    from mpc3_monitor.analysis import AnalysisError, AnalysisOptions, analyze_bags
 
     runs = []
     for outcome in outcomes:
@@ -194,8 +197,8 @@ def analyse_outcomes(outcomes: Sequence[JobOutcome], analysis_dir: Path, figures
 
 def write_comparison(runs: Sequence[ReportRun], analysis_dir: Path, figures: bool) -> list[Path]:
     """The analysis package's comparison (CSV, Markdown, figures) of all analysed runs."""
-    from .analysis import compare
-    from .analysis import figures as figs
+    from mpc3_monitor.analysis import compare
+    from mpc3_monitor.analysis import figures as figs
 
     results = [r.result for r in runs if r.result is not None]
     if len(results) < 2:
@@ -281,8 +284,8 @@ def design_orientation_of(job: Job) -> float | None:
     """The predefined drivetrain's design orientation, as the scenario file sets it (deg)."""
     if job.drivetrain != "predefined":
         return None
-    from mpc3_sim.config import ConfigError, config_dir
-    from mpc3_sim.config.scenario import load_scenario
+    from mpc3_common.config import ConfigError, config_dir
+    from mpc3_common.config.scenario import load_scenario
 
     try:
         return load_scenario(config_dir() / "scenarios" / f"{job.scenario}.yaml").design_orientation_deg
@@ -293,7 +296,7 @@ def design_orientation_of(job: Job) -> float | None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
-    from mpc3_sim.config import config_dir
+    from mpc3_common.config import config_dir
 
     from .results_report import write_results
     from .ros2run import ExecutableNotFoundError, find_executable
@@ -312,7 +315,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)
         return EXIT_USAGE
     try:
-        executable = find_executable("mpc3_monitor", "scenario")
+        executable = find_executable("mpc3_bringup", "scenario")
     except ExecutableNotFoundError as exc:
         print(f"sweep: error: {exc}", file=sys.stderr)
         return EXIT_USAGE

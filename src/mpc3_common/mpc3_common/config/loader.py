@@ -13,7 +13,7 @@ from .errors import ConfigError, ConfigProblem
 
 M = TypeVar("M", bound=BaseModel)
 
-_PACKAGE = "mpc3_sim"
+_PACKAGE = "mpc3_common"
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -99,7 +99,8 @@ def load_model(path: str | os.PathLike[str], model: type[M], root_key: str | Non
 
 
 def config_dir() -> Path:
-    """The shared config/ tree: the installed share/mpc3_sim/config when the workspace is sourced, else the repo's."""
+    """The shared config/ tree: the installed share/mpc3_common/config when the workspace is sourced, else the
+    repo's."""
     for prefix in filter(None, os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
         candidate = Path(prefix) / "share" / _PACKAGE / "config"
         if candidate.is_dir():

@@ -1,6 +1,6 @@
 """The pipe network's centreline: a chain of straight sections and circular bends (pure numpy).
 
-Conventions (README.md, "Conventions: units, frames, orientation"): every centreline point has a parallel-transported
+Conventions (docs/configuration.md, "Conventions"): every centreline point has a parallel-transported
 frame (t, n, b), b = t x n. A straight keeps the frame; a bend of radius R, angle phi and plane theta turns toward
 d = cos(theta) n + sin(theta) b, with its centre of curvature at p + R d, and rotates the frame about its own axis
 t x d. Angles about the axis (track orientation mu, wall angles) are measured from n, right-handed about t.
@@ -333,7 +333,7 @@ class PipeNetwork:
     def self_intersections(self, step: float | None = None) -> list[tuple[float, float, float]]:
         """Pairs (s1, s2, distance) of non-neighbouring centreline points closer than 2 r: a tube fold.
 
-        Criterion (conservative, see README.md, "Self-intersection criterion"): with every bend radius R > r,
+        Criterion (conservative, see docs/configuration.md): with every bend radius R > r,
         Schur's comparison theorem bounds the chord of any arc of length l <= pi R by the circle's,
         2 R sin(l / 2R), which is >= 2 r once l >= pi r. So points closer than pi r along the path are the
         tube's own neighbourhood, and two points farther apart along it but closer than 2 r in space mean the

@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>mpc3_common</name>
+  <version>0.1.0</version>
+  <description>The pure shared core of mpc3: config schemas and loader, pipe geometry, Kim et al.'s track kinematics, parameter specs, executors and the interface names every package uses. Installs the config/ tree.</description>
+  <maintainer email="mpc3-dev@example.com">mpc3 developers</maintainer>
+  <license>Apache-2.0</license>
+  <url type="repository">https://github.com/mpc3-dev/mpc3</url>
+  <url type="bugtracker">https://github.com/mpc3-dev/mpc3/issues</url>
+
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-pydantic</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
