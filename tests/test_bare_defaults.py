@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import pytest
 from conftest import REPO, wait_for
-from mpc3_bringup import api_docs
 from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
+
+from mpc3_bringup import api_docs
 
 
 def _parameters(context, node_name: str, proc: NodeProcess) -> dict[str, object]:

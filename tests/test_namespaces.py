@@ -7,8 +7,9 @@ import contextlib
 
 import pytest
 from conftest import REPO, wait_for
-from mpc3_common import interfaces as api
 from nodeproc import NodeProcess
+
+from mpc3_common import interfaces as api
 
 SUITES = ("/robot1", "/robot2")
 NODES = (("mpc3_monitor", "monitor_node", "monitor"), ("mpc3_differential", "differential_node", "differential"),

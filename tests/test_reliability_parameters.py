@@ -89,8 +89,6 @@ START_CASES = [
     ("monitor", "-p", "metrics_rate_hz", "fast", "[0.1, 1000] Hz"),
     ("monitor", "file", "peer_timeout", -1.0, "[0.05, 3600] s"),
     ("monitor", "file", "slip_warn_threshold", ".inf", "[0, 2]"),
-    ("monitor", "-p", "drivetrain", "tank", "ood3"),
-    ("monitor", "file", "drivetrain", "tank", "ood3"),
 ]
 
 

@@ -151,7 +151,7 @@ class MonitorNode(Node):
             self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
         self._discover()
         self.get_logger().info(
-            f"monitoring (network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}); "
+            f"monitoring; network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}; "
             + (f"recording {self.params.storage} bag {self.recorder.path}" if self.recorder else "not recording"))
 
     # ---- set-up ---------------------------------------------------------------------------------------------
