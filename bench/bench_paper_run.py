@@ -24,11 +24,12 @@ from pathlib import Path
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_run import paper_run
+
 from mpc3_bringup.scenario import run_scenario, scenario_path
 from mpc3_common.config import load_scenario
 from mpc3_sim.sim_params import world_settings_values
 from mpc3_sim.world import WorldSettings
-from paper_run import paper_run
 
 REPO = Path(__file__).resolve().parents[1]
 LATENCY = re.compile(r"lockstep round trip: median (?P<median>[0-9.]+) us, p99 (?P<p99>[0-9.]+) us")

@@ -24,9 +24,10 @@ sys.path.insert(0, str(REPO / "src" / "mpc3_sim"))
 def replier(steps: int, torque: float) -> None:
     """Answer every /joint_states with constant torques; print sim seconds per wall second over `steps`."""
     import rclpy
-    from mpc3_sim.sim_node import STREAM_QOS
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
+
+    from mpc3_sim.sim_node import STREAM_QOS
 
     rclpy.init()
     node = rclpy.create_node("bench_replier")

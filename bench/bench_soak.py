@@ -66,10 +66,11 @@ class Counter:
 
     def __init__(self, context):
         import rclpy
-        from mpc3_monitor.topic_discovery import message_class
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
         from std_msgs.msg import Float64
+
+        from mpc3_monitor.topic_discovery import message_class
 
         self.node = rclpy.create_node("soak_counter", context=context)
         self.executor = SingleThreadedExecutor(context=context)
@@ -114,8 +115,9 @@ class Counter:
 
 
 def call_pause(counter: Counter, timeout: float = 20.0) -> str:
-    from mpc3_bringup.service_call import ServiceCallError, call_service
     from std_srvs.srv import Trigger
+
+    from mpc3_bringup.service_call import ServiceCallError, call_service
 
     client = counter.node.create_client(Trigger, "/mpc3_sim/pause")
     try:
@@ -156,6 +158,7 @@ def main() -> int:
 
     import psutil
     import rclpy
+
     from mpc3_bringup.ros2run import start, workspace_env
     from mpc3_bringup.scenario import node_commands, wait_until_recorded
     from mpc3_common.config.scenario import profile_speed

@@ -12,12 +12,12 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
+
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
+from mpc3_monitor import analyze
 from mpc3_monitor.analysis import AnalysisOptions, analyze_bag, analyze_bags
 from mpc3_monitor.analysis.bag_reader import read_bag
-
-from mpc3_monitor import analyze
 
 V = 0.05024  # m/s, the paper's mean speed
 RATE = 10.0  # Hz, enough samples for every window and quick to write

@@ -5,18 +5,19 @@ from __future__ import annotations
 
 import pytest
 from conftest import REPO, wait_for
-from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
 
 from mpc3_bringup import api_docs
+from mpc3_bringup.service_call import call_service
 
 
 def _parameters(context, node_name: str, proc: NodeProcess) -> dict[str, object]:
     """Every parameter of the running node `node_name`, as Python values, over its parameter services."""
     import rclpy
-    from mpc3_common.executors import make_executor
     from rcl_interfaces.srv import GetParameters, ListParameters
     from rclpy.parameter import parameter_value_to_python
+
+    from mpc3_common.executors import make_executor
 
     probe = rclpy.create_node("bare_defaults_probe", context=context)
     executor = make_executor("single_threaded", context)

@@ -6,6 +6,7 @@ import sys
 
 import pytest
 from conftest import REPO
+
 from mpc3_common.config import ConfigError
 
 sys.path.insert(0, str(REPO / "bench"))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from mpc3_sim.caster_lever import slide_torque
 from mpc3_sim.cornering import across_track
 

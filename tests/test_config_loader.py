@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from mpc3_common.config import ConfigError, config_dir, load_model, read_yaml, resolve_config_path
 from mpc3_common.config.base import Length, StrictModel
 

@@ -6,6 +6,7 @@ import itertools
 import math
 
 import pytest
+
 from mpc3_common.config.robot import CorneringConfig
 from mpc3_sim.cornering import cornering_ratio, follow, roller_slip, slip_angle
 

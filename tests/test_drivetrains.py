@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import example, given
 from hypothesis import strategies as st
+
 from mpc3_differential.drivetrains import (
     DRIVETRAINS,
     Drivetrain,

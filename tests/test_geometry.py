@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
+
 from mpc3_common.config import NetworkConfig, config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 

@@ -8,11 +8,11 @@ import json
 import pytest
 import yaml
 from conftest import REPO
-from mpc3_common.config import config_dir
-from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 from mpc3_bringup import api_docs
 from mpc3_common import interfaces as api
+from mpc3_common.config import config_dir
+from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 
 def test_topic_names_are_relative_and_resolve_to_the_documented_names():

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
+from mpc3_common.interfaces import TRACK_NAMES
 from mpc3_common.kinematics import (
-    TRACK_NAMES,
     kim_track_speeds,
     mean_track_speed,
     rigid_row_contacts,

@@ -5,8 +5,9 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
-from mpc3_sim.markers import FORCE_ARROW_SCALE, RobotMarkers, pipe_markers
 from visualization_msgs.msg import Marker
+
+from mpc3_sim.markers import FORCE_ARROW_SCALE, RobotMarkers, pipe_markers
 
 
 def test_pipe_markers_one_point_per_triangle_corner():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
-
 from mpc3_monitor import metrics as m
 
 

@@ -61,10 +61,11 @@ def test_track_level_priorities():
 
 
 def test_qos_adaptation_and_conversion():
-    from mpc3_monitor.topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
     from rclpy.duration import Infinite
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from rosbags.interfaces import QosDurability, QosReliability
+
+    from mpc3_monitor.topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
     latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     volatile = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from mpc3_differential.motor import PAPER_INPUT_SPEED, Motor, SpeedServo
 from mpc3_differential.speed_limiter import SpeedLimiter
 

@@ -20,6 +20,7 @@ NODES = (("mpc3_monitor", "monitor_node", "monitor"), ("mpc3_differential", "dif
 def test_two_suites_in_one_domain_under_two_namespaces(node_env, rclpy_context, tmp_path):
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+
     from mpc3_common.executors import make_executor
 
     probe = rclpy.create_node("namespaces_probe", context=rclpy_context)

@@ -7,6 +7,7 @@ import textwrap
 from pathlib import Path
 
 import pytest
+
 from mpc3_common.config import ConfigError, NetworkConfig, config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+
 from mpc3_differential.gear_train import Gear, GearTrain
 from mpc3_differential.open_differential import (
     GearPair,

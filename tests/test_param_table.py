@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from rcl_interfaces.msg import ParameterType
+
 from mpc3_common.param_table import ParamSpec, by_name, refuse_change
 from mpc3_differential.params import SPEC as DIFFERENTIAL
 from mpc3_differential.params import check
 from mpc3_monitor.monitor_params import SPECS as MONITOR_SPECS
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM
-from rcl_interfaces.msg import ParameterType
 
 TABLE = by_name([
     ParamSpec("rate", 30.0, "A rate.", 0.1, 1000.0, dynamic=True, unit="Hz"),

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 from conftest import REPO
+
 from mpc3_common.config import load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_sim.pipe_mesh import ring_arc_lengths, wall_mesh, wall_meshes

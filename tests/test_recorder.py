@@ -7,11 +7,12 @@ from datetime import datetime
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from mpc3_monitor.mcap_scan import scan_mcap
-from mpc3_monitor.recorder import SIDECAR_NAME, BagExistsError, BagRecorder, default_bag_path, read_sidecar
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+
+from mpc3_monitor.mcap_scan import scan_mcap
+from mpc3_monitor.recorder import SIDECAR_NAME, BagExistsError, BagRecorder, default_bag_path, read_sidecar
 
 TS = get_typestore(Stores.ROS2_JAZZY)
 Float64 = TS.types["std_msgs/msg/Float64"]

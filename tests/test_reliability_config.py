@@ -11,8 +11,9 @@ from pathlib import Path
 
 import pytest
 from conftest import SOURCE_PATH, wait_for
-from mpc3_common.config import ConfigError, load_network, load_robot
 from nodeproc import NodeProcess
+
+from mpc3_common.config import ConfigError, load_network, load_robot
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = REPO / "config"

@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pytest
 from conftest import wait_for
-from mpc3_bringup.ros2run import ros2_run_command
 from nodeproc import NodeProcess
+
+from mpc3_bringup.ros2run import ros2_run_command
+from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "params"
@@ -20,6 +22,11 @@ TRACKS = ("track_a", "track_b", "track_c")
 W_IN = 12.566                       # rad/s, 120 rpm at the input shaft
 TORQUE_TIMEOUT = 0.1                # s wall, the sim's lockstep wait in these tests
 PEER_TIMEOUT = 1.0                  # s wall, the monitor's liveness limit in these tests
+# the sim runs at its shipped rates here: one control step of sim time (ns)
+CONTROL_STEP_NS = round(1e9 / SIM_SPECS["control_rate_hz"].default)
+# A level start: in a vertical pipe a robot whose tracks go limp (zero torque) rolls down and out of the pipe
+# within the seconds these faults last.
+NETWORK = "networks/elbow_horizontal.yaml"
 SIM_STATUS, MON_DIFF, MON_SIM, MON_REC = ("mpc3_sim: simulator", "mpc3_monitor: differential", "mpc3_monitor: sim",
                                          "mpc3_monitor: recorder")
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -31,7 +38,7 @@ pytestmark = pytest.mark.ros
 
 def sim_node(env, tmp_path: Path, **parameters) -> NodeProcess:
     return NodeProcess("mpc3_sim", "sim_node", env, tmp_path, parameters={
-        "use_sim_time": False, "network_config": "networks/straight.yaml", "mode": "lockstep",
+        "use_sim_time": False, "network_config": NETWORK, "mode": "lockstep",
         "torque_timeout": TORQUE_TIMEOUT, **parameters})
 
 
@@ -42,7 +49,7 @@ def differential_node(env, tmp_path: Path) -> NodeProcess:
 
 def monitor_node(env, tmp_path: Path, bag: Path) -> NodeProcess:
     return NodeProcess("mpc3_monitor", "monitor_node", env, tmp_path, params_files=[PARAMS / "monitor.yaml"],
-                       parameters={"bag_path": str(bag), "network_config": "networks/straight.yaml",
+                       parameters={"bag_path": str(bag),
                                    "peer_timeout": PEER_TIMEOUT, "diagnostics_period": 0.2, "flush_interval": 0.2,
                                    "discovery_period": 0.2, "history_depth": 1000, "scenario": "faults"})
 
@@ -76,6 +83,7 @@ class Probe:
         self.clock_ns = -1
         self.clock_msgs = 0
         self.track_effort: list[float] | None = None
+        self.track_speed: list[float] = [0.0, 0.0, 0.0]
         self.joint_states = 0
         self.status: dict[str, object] = {}
         self.diag_count: dict[str, int] = {}
@@ -93,6 +101,7 @@ class Probe:
         index = {n: i for i, n in enumerate(msg.name)}
         if all(t in index for t in TRACKS) and len(msg.effort) == len(msg.name):
             self.track_effort = [msg.effort[index[t]] for t in TRACKS]
+            self.track_speed = [msg.velocity[index[t]] for t in TRACKS]
         self.joint_states += 1
         if self.torque_pub is not None and self.wrong_stamps:
             reply = self.JointState(name=list(TRACKS), effort=[0.3] * 3, velocity=[0.0] * 3)
@@ -127,11 +136,16 @@ class Probe:
 
     def clock_advances(self, steps: int = 5, timeout: float = 30.0) -> None:
         start = self.clock_ns
-        wait_for(lambda: self.clock_ns >= start + steps * round(1e9 / 240), timeout, self.spin,
+        wait_for(lambda: self.clock_ns >= start + steps * CONTROL_STEP_NS, timeout, self.spin,
                  f"/clock to advance {steps} steps past {start * 1e-9:.3f} s")
 
     def driven(self) -> bool:
         return self.track_effort is not None and all(e > 0.0 for e in self.track_effort)
+
+    def rolling(self) -> bool:
+        """Every track turns forward, and their mean is the commanded speed through the gears (k / j = 10)."""
+        mean = sum(self.track_speed) / 3.0
+        return all(w > 0.0 for w in self.track_speed) and abs(mean - W_IN / 10.0) < 0.1 * W_IN / 10.0
 
     def limp(self) -> bool:
         return self.track_effort is not None and all(e == 0.0 for e in self.track_effort)
@@ -199,7 +213,8 @@ def test_killed_differential_makes_the_tracks_limp_and_a_restart_resumes_the_run
             probe.fresh(SIM_STATUS, lambda p: p.level(SIM_STATUS) == OK, "the sim OK again")
             assert int(probe.value(SIM_STATUS, "torque_timeouts")) >= timeouts
             probe.clock_advances(50)
-            assert probe.driven()
+            # on the level the torque that holds the speed is near zero, either sign: judge the speeds
+            assert probe.rolling(), probe.track_speed
             assert diff2.stop(signal.SIGTERM) == 0
         assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
         assert mon.stop(signal.SIGINT) == 0, mon.log()
@@ -351,9 +366,10 @@ def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_
 @pytest.mark.slow
 def test_a_scenario_run_records_from_the_first_step(node_env, tmp_path):
     """A race, so three short runs: before the fix the bag began 11 to 127 control steps late in 5 of 7 runs."""
+    from rosbags.rosbag2 import Reader
+
     from mpc3_bringup.scenario import run_scenario
     from mpc3_common.config.scenario import ScenarioConfig
-    from rosbags.rosbag2 import Reader
 
     scenario = ScenarioConfig.model_validate({
         "name": "start_gap", "network": "networks/straight.yaml", "drivetrain": "ood3",

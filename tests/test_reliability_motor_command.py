@@ -15,8 +15,9 @@ from pathlib import Path
 
 import pytest
 from conftest import DIFFERENTIAL_DIAGNOSTICS, publish_until, send_command, wait_for
-from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
+
+from mpc3_bringup.service_call import call_service
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "params" / "differential.yaml"

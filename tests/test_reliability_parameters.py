@@ -11,8 +11,9 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import wait_for
-from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
+
+from mpc3_bringup.service_call import call_service
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "params"

@@ -12,10 +12,11 @@ from pathlib import Path
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from mpc3_monitor.repair import main as repair_main
-from mpc3_monitor.repair import repair_bag
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import Stores, get_typestore
+
+from mpc3_monitor.repair import main as repair_main
+from mpc3_monitor.repair import repair_bag
 
 REPO = Path(__file__).resolve().parents[1]
 TS = get_typestore(Stores.ROS2_JAZZY)

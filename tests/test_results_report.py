@@ -8,12 +8,12 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
-from mpc3_common.config import config_dir, load_network
-from mpc3_common.geometry import PipeNetwork
-from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
 
 from mpc3_bringup import paper_reference as paper
 from mpc3_bringup import results_report as rr
+from mpc3_common.config import config_dir, load_network
+from mpc3_common.geometry import PipeNetwork
+from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
 
 V = 0.05024  # m/s
 RATE = 10.0  # Hz

@@ -7,6 +7,7 @@ import math
 import pytest
 import yaml
 from conftest import REPO
+
 from mpc3_common.config import ConfigError, RobotConfig, load_robot
 
 ROBOT = REPO / "config" / "robot.yaml"

@@ -8,6 +8,7 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 from conftest import REPO
+
 from mpc3_common.config import load_robot
 from mpc3_sim.robot_model import joint_names, robot_urdf
 

@@ -6,6 +6,7 @@ import math
 
 import pytest
 from conftest import REPO
+
 from mpc3_common.config import ConfigError
 from mpc3_common.config.scenario import load_scenario, profile_speed
 

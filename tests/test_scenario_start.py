@@ -8,6 +8,7 @@ import re
 from types import SimpleNamespace
 
 import pytest
+
 from mpc3_bringup.scenario import (
     COMMAND_TOPIC,
     command_delivered,

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
+
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
-
 from mpc3_monitor import metrics as m
 from mpc3_monitor import sections as sx
 

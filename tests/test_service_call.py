@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 from fake_clock import FakeWallClock
+
 from mpc3_bringup.service_call import ServiceCallError, call_service
 
 

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import wait_for
-from mpc3_bringup.service_call import call_service
 from nodeproc import NodeProcess
+
+from mpc3_bringup.service_call import call_service
 
 REPO = Path(__file__).resolve().parents[1]
 PARAMS = REPO / "config" / "params" / "sim.yaml"
@@ -221,7 +222,8 @@ def test_lockstep_runs_repeat_bit_for_bit(node_env, tmp_path, rclpy_context):
     runs = []
     for run in range(2):
         (tmp_path / str(run)).mkdir()
-        joints, _ = _run(node_env, tmp_path / str(run), rclpy_context, law, 200)
+        # a reply later than torque_timeout would make that step limp: bounded waits, not limp steps, here
+        joints, _ = _run(node_env, tmp_path / str(run), rclpy_context, law, 200, torque_timeout=5.0)
         runs.append([(stamp_ns(m.header.stamp), bytes(m.position), bytes(m.velocity), bytes(m.effort))
                      for m in joints[:200]])
     assert runs[0] == runs[1]

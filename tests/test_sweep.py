@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 from conftest import REPO
-from mpc3_common.config import config_dir
 
 from mpc3_bringup import sweep
+from mpc3_common.config import config_dir
 
 SCENARIOS = config_dir() / "scenarios"
 

@@ -8,6 +8,7 @@ import numpy as np
 import pybullet
 import pytest
 from conftest import REPO
+
 from mpc3_common.config import load_network, load_robot
 from mpc3_common.geometry import PipeNetwork
 from mpc3_sim.robot_model import geared_rollers

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from mpc3_common.param_table import ParamSpec
 
 from mpc3_common import interfaces as api
+from mpc3_common.param_table import ParamSpec
 from mpc3_differential import params as differential_params
 from mpc3_monitor import monitor_params
 from mpc3_sim import sim_params
@@ -47,10 +47,6 @@ def _yaml_value(value: object) -> str:
     return yaml.safe_dump(value, default_flow_style=True).strip().removesuffix("...").strip()
 
 
-def _range(spec: ParamSpec) -> str:
-    return spec.allowed()
-
-
 def params_file_text(doc: NodeDoc) -> str:
     """The params file of one node: every parameter at its spec's default, described."""
     lines = [f"# Parameters of `ros2 run {doc.package} {doc.executable}` (node {doc.node}). Units SI (REP 103).",
@@ -62,7 +58,7 @@ def params_file_text(doc: NodeDoc) -> str:
         lines.append(f"    use_sim_time: {_yaml_value(doc.use_sim_time)}")
     for spec in doc.specs:
         when = "changeable at run time" if spec.dynamic else "read-only at run time"
-        lines.append(f"    # {spec.description} Allowed: {_range(spec)}; {when}.")
+        lines.append(f"    # {spec.description} Allowed: {spec.allowed()}; {when}.")
         lines.append(f"    {spec.name}: {_yaml_value(spec.default)}")
     return "\n".join(lines) + "\n"
 

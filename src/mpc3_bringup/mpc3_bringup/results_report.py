@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from mpc3_common.interfaces import TRACK_NAMES
 from mpc3_monitor.analysis.pipeline import BagResult
 from mpc3_monitor.analysis.tables import fmt, markdown_table, section_rows, summary_row
-from mpc3_monitor.metrics import TRACK_NAMES
 from mpc3_monitor.sections import compression_increase
 
 from . import paper_reference as paper

@@ -18,11 +18,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mpc3_common import interfaces as api
 from mpc3_common.config import ConfigError, config_dir, resolve_config_path
 from mpc3_common.config.scenario import ScenarioConfig, load_scenario, profile_speed
 from mpc3_monitor.health import StallWatch
-
-from mpc3_common import interfaces as api
 
 from .discovery_profile import quick_discovery
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
@@ -107,8 +106,9 @@ class _Watcher:
     def __init__(self, context, stall: StallWatch, commanded: Callable[[float], bool]):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
-        from mpc3_common.executors import make_executor
         from std_msgs.msg import Bool, Float64, Float64MultiArray
+
+        from mpc3_common.executors import make_executor
 
         self.node = rclpy.create_node(api.RUNNER_NODE, context=context)
         # the C++ EventsExecutor: the runner shares the two cores with the lockstep nodes, so its callbacks

@@ -23,9 +23,8 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
-from mpc3_common.cli_types import positive_float, positive_int
-
 from mpc3_common import interfaces as api
+from mpc3_common.cli_types import positive_float, positive_int
 
 from .results_report import (
     LOW_FRICTION_FAMILY,

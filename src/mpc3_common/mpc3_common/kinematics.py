@@ -18,7 +18,6 @@ import numpy as np
 if TYPE_CHECKING:
     from .geometry import PipeNetwork
 
-from .interfaces import TRACK_NAMES  # noqa: F401  (the order of every per-track array here)
 
 TRACK_SPACING = 2.0 * math.pi / 3.0  # rad between neighbouring tracks about the pipe axis
 

@@ -15,9 +15,6 @@ import time
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from mpc3_common.executors import make_executor
-from mpc3_common.param_table import refuse_change
-from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import ParameterException
@@ -28,6 +25,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from mpc3_common import interfaces as api
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import refuse_change
+from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 from .drivetrains import TRACKS, Drivetrain, PredefinedDrivetrain, kim_schedule, make_drivetrain
 from .params import SPEC, SPECS, check, drivetrain_params
@@ -57,6 +57,8 @@ class DifferentialNode(Node):
                 raise StartupError(f"parameter '{spec.name}': {reason}")
             self.values[spec.name] = value
         self.drivetrain = self._build_drivetrain()
+        # predefined: no torque reply until the sim's network is known (_on_sim_run_info)
+        self._waiting_for_network = isinstance(self.drivetrain, PredefinedDrivetrain)
 
         self._torque_msg = JointState(name=list(TRACKS))
         self._motor_msg = JointState(name=[api.INPUT_SHAFT_JOINT])
@@ -108,10 +110,11 @@ class DifferentialNode(Node):
             return
         assert isinstance(self.drivetrain, PredefinedDrivetrain)
         self.drivetrain.schedule = kim_schedule(network, self.drivetrain.params.design_orientation)
+        self._waiting_for_network = False
         self.get_logger().info("predefined: bend speeds computed for the sim's network")
 
     def _on_joint_states(self, msg: JointState) -> None:
-        if isinstance(self.drivetrain, PredefinedDrivetrain) and self.drivetrain.schedule is None:
+        if self._waiting_for_network:
             self.get_logger().warning(f"predefined: no network from {api.SIM_RUN_INFO} yet: no torque reply",
                                       throttle_duration_sec=WARN_PERIOD)
             return

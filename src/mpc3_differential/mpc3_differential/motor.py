@@ -16,10 +16,10 @@ Default gains, for the sim's 30 Hz torque exchange (the servo is sampled at that
 sees the tracks' inertia reflected through the gears, J_u = (j/k)^2 sum(J_track + m r^2 / 3) = 4.5e-5 kg m^2
 (three 1.5e-3 kg m^2 tracks in air) to 8e-5 kg m^2 (with the 2.2 kg robot on them). K_p = 2.4e-3 N m s/rad and
 K_i = 0.1 N m/rad give K_p T / J = 1.0 and K_i T^2 / J = 1.4 for J = 8e-5, inside the discrete PI's stability
-region (K_i 0.2-0.3 oscillated, 100 mm/s step to step; the 240 Hz gains K_p = 7.2e-3, K_i = 0.072 oscillate at
-30 Hz and run the motor backwards). A PI lags a ramp load by (d tau/dt) / K_i: +0.6 % on the mean track speed in
-the elbow, where gravity's share of the load falls; K_ii = 0.3 (a tenth of the bound K_p K_i / J = 3.0) with
-T_a = 2 s cuts that lag to 1/7 of it and forgets a start or a stall.
+region (K_i 0.2-0.3 oscillated, 100 mm/s step to step). On the tracks in free air (J = 4.5e-5, K_p T / J = 1.8)
+these gains are not stable: they are for the robot in the pipe. A PI lags a ramp load by (d tau/dt) / K_i: +0.6 %
+on the mean track speed in the elbow, where gravity's share of the load falls; K_ii = 0.3 (a tenth of the bound
+K_p K_i / J = 3.0) with T_a = 2 s cuts that lag to 1/7 of it and forgets a start or a stall.
 Torque limit 0.25 N m: 2.5 N m at the tracks through k/j = 10, about 2.8 times the 0.86 N m a 2.2 kg robot needs to
 climb a vertical pipe on 40 mm sprockets.
 """

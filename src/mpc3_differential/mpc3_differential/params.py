@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import math
 
+from mpc3_common import interfaces as api
 from mpc3_common.executors import EXECUTORS
 from mpc3_common.param_table import ParamSpec, by_name, check_named
-
-from mpc3_common import interfaces as api
 
 from .drivetrains import DrivetrainParams
 

@@ -20,7 +20,6 @@ from enum import IntEnum
 from typing import Any
 
 import numpy as np
-from mpc3_common.interfaces import MODULE_SLIDE_JOINTS, TRACK_NAMES  # noqa: F401  (re-exported)
 from numpy.typing import ArrayLike, NDArray
 
 SPROCKET_DIAMETER = 0.080  # m, D_s of the paper (all three tracks)

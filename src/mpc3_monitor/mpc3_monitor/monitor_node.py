@@ -24,9 +24,6 @@ import rclpy
 from builtin_interfaces.msg import Time as TimeMsg
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from mpc3_common.executors import make_executor
-from mpc3_common.param_table import declare_validated, first_line, refuse_change
-from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
@@ -39,6 +36,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
 
 from mpc3_common import interfaces as api
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import declare_validated, first_line, refuse_change
+from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
 
 from . import cdr_fields as cdr
 from . import metrics as m
@@ -47,7 +47,7 @@ from .monitor_params import SPEC_BY_NAME, SPECS, MonitorParams, validate
 from .recorder import BagRecorder, RecorderError, default_bag_path, environment_custom_data, package_version
 from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
-TRACKS = m.TRACK_NAMES
+TRACKS = api.TRACK_NAMES
 METRIC_FIELDS = api.MONITOR_TRACK_FIELDS.fields
 PUB_QOS = api.DIAGNOSTICS_QOS.profile()
 WARN_PERIOD = 2.0  # s wall between two warnings of one kind

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
+
 from mpc3_common.interfaces import TRACK_NAMES
 
 NS_PER_S = 1_000_000_000

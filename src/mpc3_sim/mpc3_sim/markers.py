@@ -9,7 +9,9 @@ from geometry_msgs.msg import Point, Pose
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .sim_messages import WORLD_FRAME, set_stamp
+from mpc3_common.interfaces import WORLD_FRAME
+
+from .sim_messages import set_stamp
 
 FORCE_ARROW_SCALE = 0.004     # m of arrow per N of contact force
 PIPE_NS, CENTRELINE_NS = "pipe_wall", "centreline"

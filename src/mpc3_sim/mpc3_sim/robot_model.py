@@ -25,9 +25,8 @@ import math
 from dataclasses import dataclass
 from xml.sax.saxutils import quoteattr
 
-from mpc3_common.config.robot import RobotConfig
-
 from mpc3_common import interfaces as api
+from mpc3_common.config.robot import RobotConfig
 
 
 @dataclass(frozen=True)

@@ -10,13 +10,13 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped, WrenchStamped
-from mpc3_common.interfaces import BODY_FRAME, CONTACT_FRAMES, WORLD_FRAME  # noqa: F401  (used by the node)
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from mpc3_common import interfaces as api
+from mpc3_common.interfaces import BODY_FRAME, WORLD_FRAME
 
 from .lockstep import SimClock
 

@@ -16,8 +16,6 @@ from typing import Any
 
 import numpy as np
 import rclpy
-from mpc3_common.executors import make_executor
-from mpc3_common.param_table import declare_validated, refuse_change
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
@@ -31,6 +29,8 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from mpc3_common import interfaces as api
+from mpc3_common.executors import make_executor
+from mpc3_common.param_table import declare_validated, refuse_change
 
 from . import sim_messages as sm
 from .lockstep import (
@@ -173,7 +173,7 @@ class SimNode(Node):
         self.msg_clock = sm.ClockBuilder()
         self.msg_joints = sm.JointStateBuilder(self.world.joint_names)
         self.msg_odom = sm.OdometryBuilder()
-        self.msg_contacts = [sm.ContactBuilder(f) for f in sm.CONTACT_FRAMES]
+        self.msg_contacts = [sm.ContactBuilder(f) for f in api.CONTACT_FRAMES]
         self.msg_progress = sm.ProgressBuilder()
         m = robot.module
         self.msg_robot_markers = RobotMarkers(

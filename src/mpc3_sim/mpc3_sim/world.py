@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
+
 from mpc3_common.config.robot import RobotConfig
 from mpc3_common.geometry import PipeNetwork
 

@@ -16,11 +16,10 @@ from typing import Any
 
 import numpy as np
 import yaml
-from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 from mpc3_common import interfaces as api
-
-from ..metrics import MODULE_SLIDE_JOINTS, TRACK_NAMES
+from mpc3_common.interfaces import MODULE_SLIDE_JOINTS, TRACK_NAMES
+from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 # The topics as a suite in the root namespace records them; a bag recorded under a namespace (custom data
 # mpc3.namespace) has them under that namespace, and the reader maps them back.

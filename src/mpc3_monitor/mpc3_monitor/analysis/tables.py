@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from ..metrics import TRACK_NAMES
+from mpc3_common.interfaces import TRACK_NAMES
+
 from .pipeline import BagResult
 
 # CSV columns (SI units, as the names say).
