@@ -50,7 +50,7 @@ test-slow: $(BUILT)
 # Property tests with fresh random examples, many more of them than `make test` draws (always the same ones).
 fuzz: $(INSTALLED)
 	HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS) \
-		$$(grep -l '^from hypothesis' tests/test_*.py)
+		$$(grep -l '^from hypothesis' src/*/test/test_*.py tests/integration/test_*.py)
 
 bench: $(BUILT)
 	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done

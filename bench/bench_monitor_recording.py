@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-for pkg in ("mpc3_sim", "mpc3_monitor"):
+for pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup"):
     sys.path.insert(0, str(REPO / "src" / pkg))
 
 CONTROL_RATE = 240.0

@@ -18,7 +18,8 @@ from pathlib import Path
 import psutil
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "src" / "mpc3_sim"))
+for _pkg in ("mpc3_common", "mpc3_sim"):
+    sys.path.insert(0, str(REPO / "src" / _pkg))
 
 
 def replier(steps: int, torque: float) -> None:

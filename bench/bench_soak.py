@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-for _pkg in ("mpc3_sim", "mpc3_differential", "mpc3_monitor"):
+for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup"):
     sys.path.insert(0, str(REPO / "src" / _pkg))
 
 STAMPED = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/motor/state",

@@ -10,8 +10,8 @@ the motor command is the paper's 120 rpm on the input shaft from t = 0.
     result = paper_run(30.0)                     # whole paper network, default WorldSettings, control = physics
     result.rows[:, COL_S], result.track_speeds   # arc length (m), track surface speeds (m/s) per control step
 
-Importable from tests and other benchmarks (it puts src/mpc3_sim and src/mpc3_differential on sys.path when
-they are not installed).
+Importable from tests and other benchmarks (it puts src/mpc3_common, src/mpc3_sim and src/mpc3_differential on
+sys.path when they are not installed).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import yaml
 from pydantic import ValidationError
 
 REPO = Path(__file__).resolve().parents[1]
-for _pkg in ("mpc3_sim", "mpc3_differential"):
+for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential"):
     _src = str(REPO / "src" / _pkg)
     if _src not in sys.path:
         sys.path.insert(0, _src)

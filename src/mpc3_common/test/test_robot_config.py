@@ -6,11 +6,10 @@ import math
 
 import pytest
 import yaml
-from conftest import REPO
 
-from mpc3_common.config import ConfigError, RobotConfig, load_robot
+from mpc3_common.config import ConfigError, RobotConfig, config_dir, load_robot
 
-ROBOT = REPO / "config" / "robot.yaml"
+ROBOT = config_dir() / "robot.yaml"
 PIPE_RADIUS = 0.1379
 
 

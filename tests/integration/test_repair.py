@@ -18,7 +18,7 @@ from rosbags.typesys import Stores, get_typestore
 from mpc3_monitor.repair import main as repair_main
 from mpc3_monitor.repair import repair_bag
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 TS = get_typestore(Stores.ROS2_JAZZY)
 
 # Writes batches of 40 messages on /x (Float64 data = index) and 1 on /latched per batch, flushes after

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-import conftest
 import pytest
 from fake_clock import FakeWallClock
+
+import conftest
 
 
 @pytest.fixture

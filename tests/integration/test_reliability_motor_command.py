@@ -14,12 +14,12 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import DIFFERENTIAL_DIAGNOSTICS, publish_until, send_command, wait_for
 from nodeproc import NodeProcess
 
+from conftest import DIFFERENTIAL_DIAGNOSTICS, publish_until, send_command, wait_for
 from mpc3_bringup.service_call import call_service
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "differential.yaml"
 TRACKS = ("track_a", "track_b", "track_c")
 DT = 1.0 / 240.0

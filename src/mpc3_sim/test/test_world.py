@@ -7,20 +7,19 @@ import math
 import numpy as np
 import pybullet
 import pytest
-from conftest import REPO
 
-from mpc3_common.config import load_network, load_robot
+from mpc3_common.config import config_dir, load_network, load_robot
 from mpc3_common.geometry import PipeNetwork
 from mpc3_sim.robot_model import geared_rollers
 from mpc3_sim.world import SimWorld, WorldSettings, body_wall_reach
 
-ROBOT = load_robot(REPO / "config" / "robot.yaml")
+ROBOT = load_robot(config_dir() / "robot.yaml")
 TRACK_RATE = 12.0 * 2.0 * math.pi / 60.0      # rad/s: 12 rpm, the 3-OOD's output at 120 rpm input
 V_TRACK = TRACK_RATE * 0.04                     # 50.27 mm/s
 
 
 def network(name: str = "paper") -> PipeNetwork:
-    return PipeNetwork.from_config(load_network(REPO / "config" / "networks" / f"{name}.yaml"))
+    return PipeNetwork.from_config(load_network(config_dir() / "networks" / f"{name}.yaml"))
 
 
 class MeanAngleServo:

@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import REPO
 
-from mpc3_common.config import ConfigError
+from mpc3_common.config import ConfigError, config_dir
 from mpc3_common.config.scenario import load_scenario, profile_speed
 
 RPM120 = 120 * 2 * math.pi / 60
@@ -15,7 +14,7 @@ RPM120 = 120 * 2 * math.pi / 60
 
 @pytest.mark.parametrize("mu", [0, 30, 60])
 def test_paper_scenarios_load(mu):
-    s = load_scenario(REPO / "config" / "scenarios" / f"paper_mu{mu}.yaml")
+    s = load_scenario(config_dir() / "scenarios" / f"paper_mu{mu}.yaml")
     assert s.name == f"paper_mu{mu}"
     assert s.orientation_deg == mu
     assert s.drivetrain == "ood3"

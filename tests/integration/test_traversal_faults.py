@@ -2,12 +2,7 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
-from conftest import REPO
-
-sys.path.insert(0, str(REPO / "bench"))
 from paper_run import COL_OFFSET, COL_S, COL_SPEEDS, COL_T, V_MEAN, PaperRunResult, paper_network, traversal_faults
 
 HALF = 0.06            # m, half the body's length (a round figure: only D_R = length - HALF depends on it)

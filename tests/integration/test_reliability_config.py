@@ -10,12 +10,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import SOURCE_PATH, wait_for
 from nodeproc import NodeProcess
 
+from conftest import SOURCE_PATH, wait_for
 from mpc3_common.config import ConfigError, load_network, load_robot
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 CONFIG = REPO / "config"
 
 NETWORK_HEAD = """network:

@@ -2,13 +2,8 @@
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
-from conftest import REPO
-
-sys.path.insert(0, str(REPO / "bench"))
 from paper_run import largest_turn
 
 S = np.arange(0.0, 1.0, 0.002)     # m: one sample per 2 mm of travel

@@ -2,15 +2,10 @@
 
 from __future__ import annotations
 
-import sys
-
 import pytest
-from conftest import REPO
+from paper_run import paper_robot
 
 from mpc3_common.config import ConfigError
-
-sys.path.insert(0, str(REPO / "bench"))
-from paper_run import paper_robot
 
 
 def test_an_override_to_the_shipped_value_is_the_shipped_robot():

@@ -7,10 +7,11 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
 from nodeproc import NodeProcess
 
-REPO = Path(__file__).resolve().parents[1]
+from conftest import wait_for
+
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "monitor.yaml"
 TRACKS = ("track_a", "track_b", "track_c")
 FIELDS = ("track_speed", "ground_speed", "slip_ratio", "state", "lateral_skid", "theory_speed", "ape",

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import wait_for
 from nodeproc import NodeProcess
 
+from conftest import wait_for
 from mpc3_bringup.service_call import call_service
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "sim.yaml"
 HORIZONTAL = "networks/elbow_horizontal.yaml"   # starts with a 0.6 m level straight
 TRACKS = ("track_a", "track_b", "track_c")

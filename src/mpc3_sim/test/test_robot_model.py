@@ -7,12 +7,11 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from conftest import REPO
 
-from mpc3_common.config import load_robot
+from mpc3_common.config import config_dir, load_robot
 from mpc3_sim.robot_model import joint_names, robot_urdf
 
-ROBOT = load_robot(REPO / "config" / "robot.yaml")
+ROBOT = load_robot(config_dir() / "robot.yaml")
 
 
 @pytest.fixture(scope="module")

@@ -9,8 +9,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import REPO
 
+from conftest import REPO
 from mpc3_bringup import sweep
 from mpc3_common.config import config_dir
 

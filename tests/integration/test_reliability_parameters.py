@@ -10,12 +10,12 @@ from pathlib import Path
 
 import pytest
 import yaml
-from conftest import wait_for
 from nodeproc import NodeProcess
 
+from conftest import wait_for
 from mpc3_bringup.service_call import call_service
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params"
 
 pytestmark = pytest.mark.ros

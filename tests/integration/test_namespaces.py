@@ -6,9 +6,9 @@ from __future__ import annotations
 import contextlib
 
 import pytest
-from conftest import REPO, wait_for
 from nodeproc import NodeProcess
 
+from conftest import REPO, wait_for
 from mpc3_common import interfaces as api
 
 SUITES = ("/robot1", "/robot2")

@@ -3,15 +3,12 @@ shipped torque exchange rate (config/params/sim.yaml)."""
 
 from __future__ import annotations
 
-import sys
-
 import numpy as np
 import pytest
 import yaml
-from conftest import REPO
-
-sys.path.insert(0, str(REPO / "bench"))
 from paper_run import kim_errors, paper_network, paper_robot, paper_run, traversal_faults
+
+from conftest import REPO
 
 pytestmark = pytest.mark.slow
 ROBOT = paper_robot()

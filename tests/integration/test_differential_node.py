@@ -8,12 +8,12 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import publish_until, send_command, wait_for
 from nodeproc import NodeProcess
 
+from conftest import publish_until, send_command, wait_for
 from mpc3_bringup.service_call import call_service
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "differential.yaml"
 TRACKS = ("track_a", "track_b", "track_c")
 OTHER_JOINTS = [f"track_{x}_roller_{i}" for x in "abc" for i in range(3)] + \

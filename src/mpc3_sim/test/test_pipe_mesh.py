@@ -6,15 +6,14 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REPO
 
-from mpc3_common.config import load_network
+from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_sim.pipe_mesh import ring_arc_lengths, wall_mesh, wall_meshes
 
 
 def _net(name: str) -> PipeNetwork:
-    return PipeNetwork.from_config(load_network(REPO / "config" / "networks" / f"{name}.yaml"))
+    return PipeNetwork.from_config(load_network(config_dir() / "networks" / f"{name}.yaml"))
 
 
 @pytest.fixture(scope="module")

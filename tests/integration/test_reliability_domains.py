@@ -7,10 +7,11 @@ import signal
 from pathlib import Path
 
 import pytest
-from conftest import next_domain_id, publish_until, wait_for
 from nodeproc import NodeProcess
 
-REPO = Path(__file__).resolve().parents[1]
+from conftest import next_domain_id, publish_until, wait_for
+
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "differential.yaml"
 TRACKS = ("track_a", "track_b", "track_c")
 

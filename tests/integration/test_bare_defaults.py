@@ -4,9 +4,9 @@ running node reports has the same value both ways (use_sim_time aside, which the
 from __future__ import annotations
 
 import pytest
-from conftest import REPO, wait_for
 from nodeproc import NodeProcess
 
+from conftest import REPO, wait_for
 from mpc3_bringup import api_docs
 from mpc3_bringup.service_call import call_service
 

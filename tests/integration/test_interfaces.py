@@ -7,8 +7,8 @@ import json
 
 import pytest
 import yaml
-from conftest import REPO
 
+from conftest import REPO
 from mpc3_bringup import api_docs
 from mpc3_common import interfaces as api
 from mpc3_common.config import config_dir

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 from catkin_pkg.package import parse_package
-from conftest import REPO, wait_for
 from nodeproc import NodeProcess
+
+from conftest import REPO, wait_for
 
 PACKAGES = ("mpc3_bringup", "mpc3_common", "mpc3_differential", "mpc3_monitor", "mpc3_sim")
 NODES = [("mpc3_sim", "sim_node", "mpc3_sim"), ("mpc3_differential", "differential_node", "mpc3_differential"),

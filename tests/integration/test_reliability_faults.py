@@ -10,13 +10,13 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import wait_for
 from nodeproc import NodeProcess
 
+from conftest import wait_for
 from mpc3_bringup.ros2run import ros2_run_command
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params"
 TRACKS = ("track_a", "track_b", "track_c")
 W_IN = 12.566                       # rad/s, 120 rpm at the input shaft

@@ -1,4 +1,5 @@
-"""Shared fixtures: source-tree imports, per-test ROS 2 isolation, a colcon-built workspace, bounded waits."""
+"""Fixtures of the integration tests: per-test ROS 2 isolation, a colcon-built workspace, bounded waits. (The
+source tree is importable through pytest's `pythonpath` setting in pyproject.toml.)"""
 
 from __future__ import annotations
 
@@ -12,25 +13,15 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from hypothesis import settings
 
-# The suite draws the same examples on every run, so CI can't go red by the luck of the draw; `make fuzz`
-# (profile "explore") draws new, many more, to look for what the fixed ones miss.
-settings.register_profile("ci", derandomize=True, print_blob=True)
-settings.register_profile("explore", max_examples=2000, deadline=None, print_blob=True)
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
+from mpc3_bringup.discovery_profile import PROFILES_VAR, quick_discovery_profile
+from mpc3_bringup.ros2run import workspace_env
+from mpc3_bringup.scenario import command_taken, resending
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PACKAGES = ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup")
 # the source tree as PYTHONPATH, for the tests that start a Python process of their own
 SOURCE_PATH = os.pathsep.join(str(REPO / "src" / p) for p in PACKAGES)
-for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential", "mpc3_monitor", "mpc3_bringup"):
-    sys.path.insert(0, str(REPO / "src" / _pkg))
-sys.path.insert(0, str(REPO / "tests"))
-
-from mpc3_bringup.discovery_profile import PROFILES_VAR, quick_discovery_profile  # noqa: E402
-from mpc3_bringup.ros2run import workspace_env  # noqa: E402
-from mpc3_bringup.scenario import command_taken, resending  # noqa: E402
 
 # This process's own participants (the tests' observer nodes, an in-process scenario runner) announce themselves
 # every 0.5 s, as the runner's do; set before any rclpy context, since Fast DDS reads the profile once. The node
@@ -39,19 +30,6 @@ OUR_PROFILE = str(quick_discovery_profile())
 os.environ.setdefault(PROFILES_VAR, OUR_PROFILE)
 
 _domain_counter = itertools.count()
-
-
-def pytest_addoption(parser):
-    parser.addoption("--run-slow", action="store_true", default=False, help="also run tests marked slow")
-
-
-def pytest_collection_modifyitems(config, items):
-    if config.getoption("--run-slow"):
-        return
-    skip = pytest.mark.skip(reason="slow: run with `make test-slow`")
-    for item in items:
-        if "slow" in item.keywords:
-            item.add_marker(skip)
 
 
 def next_domain_id() -> int:
