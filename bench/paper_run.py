@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet
 import yaml
 from pydantic import ValidationError
 
@@ -43,6 +42,7 @@ from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # n
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
 from mpc3_sim.robot_model import MODULES, roller_offsets, yawed_rollers  # noqa: E402
+from mpc3_sim.sim_messages import quaternion_matrix  # noqa: E402
 from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
 
 PAPER_INPUT_SPEED = 4.0 * math.pi              # rad/s, 120 rpm on the input shaft
@@ -224,7 +224,7 @@ def body_heading_error(world: SimWorld) -> tuple[float, float]:
     """rad, the body's x axis off the centreline tangent at its arc length: the components along the local
     frame's n and b (in a bend curving toward n, a negative n component is a heading lagging behind the bend)."""
     pr = world.progress()
-    rot = np.array(pybullet.getMatrixFromQuaternion(world.body_state().orientation_xyzw.tolist())).reshape(3, 3)
+    rot = quaternion_matrix(world.body_state().orientation_xyzw)
     f = world.network.frame_at(pr.s)
     return float(rot[:, 0] @ f.normal), float(rot[:, 0] @ f.binormal)
 
