@@ -103,8 +103,7 @@ FAKE_SCENARIO = """\
 #!{python}
 # A stand-in for the installed `scenario` executable: writes a synthetic bag, or fails for the rigid drivetrain.
 import argparse, math, os, sys
-sys.path[:0] = {paths!r}
-import conftest  # noqa: F401  (source-tree imports)
+sys.path[:0] = {paths!r}   # the source tree and bagfactory, as an installed executable would find its packages
 import bagfactory as bf
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
@@ -136,7 +135,7 @@ def fake_install(tmp_path, monkeypatch) -> Path:
     exe.parent.mkdir(parents=True)
     from conftest import SOURCE_PATH
 
-    paths = [str(REPO / "tests"), *SOURCE_PATH.split(os.pathsep)]
+    paths = [str(REPO / "tests" / "integration"), *SOURCE_PATH.split(os.pathsep)]
     exe.write_text(FAKE_SCENARIO.format(python=sys.executable, paths=paths))
     exe.chmod(0o755)
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
