@@ -88,12 +88,13 @@ def node_env(workspace, ros_domain) -> dict[str, str]:
 
 
 def wait_for(condition: Callable[[], bool], timeout: float, spin: Callable[[float], None] | None = None,
-             what: str = "condition") -> None:
-    """Poll `condition` until true, calling `spin(step)` (an executor's spin_once) between polls; fail at timeout."""
+             what: str | Callable[[], str] = "condition") -> None:
+    """Poll `condition` until true, calling `spin(step)` (an executor's spin_once) between polls; fail at timeout.
+    `what` names the condition in the failure; a callable is asked then, so it can report the state at timeout."""
     deadline = time.monotonic() + timeout
     while not condition():
         if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            raise AssertionError(f"timed out after {timeout} s waiting for {what() if callable(what) else what}")
         if spin is not None:
             spin(0.05)
         else:

@@ -212,9 +212,11 @@ def test_killed_differential_makes_the_tracks_limp_and_a_restart_resumes_the_run
             probe.fresh(MON_DIFF, lambda p: p.level(MON_DIFF) == OK, "the monitor to see the differential again")
             probe.fresh(SIM_STATUS, lambda p: p.level(SIM_STATUS) == OK, "the sim OK again")
             assert int(probe.value(SIM_STATUS, "torque_timeouts")) >= timeouts
-            probe.clock_advances(50)
-            # on the level the torque that holds the speed is near zero, either sign: judge the speeds
-            assert probe.rolling(), probe.track_speed
+            probe.clock_advances()
+            # On the level the torque that holds the speed is near zero, either sign: judge the speeds. A step whose
+            # reply misses the wall timeout on a loaded machine is stepped limp, so wait for the speed, bounded.
+            wait_for(probe.rolling, 60.0, probe.spin,
+                     lambda: f"the tracks to roll at the commanded speed again (now {probe.track_speed})")
             assert diff2.stop(signal.SIGTERM) == 0
         assert sim.stop(signal.SIGTERM) == 0, sim.log()[-3000:]
         assert mon.stop(signal.SIGINT) == 0, mon.log()
