@@ -54,7 +54,9 @@ def run(started: list[subprocess.Popen]) -> int:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    domain = 150 + os.getpid() % 80
+    from mpc3_common.domains import claim_domains
+
+    domain = claim_domains("bench").ids[0]          # locked until this process exits
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=os.pathsep.join([str(REPO / "src" / "mpc3_sim"), str(REPO / "src" / "mpc3_monitor"),
                                            os.environ.get("PYTHONPATH", "")]))

@@ -28,6 +28,7 @@ from paper_run import paper_run
 
 from mpc3_bringup.scenario import run_scenario, scenario_path
 from mpc3_common.config import load_scenario
+from mpc3_common.domains import claim_domains
 from mpc3_sim.sim_params import world_settings_values
 from mpc3_sim.world import WorldSettings
 
@@ -36,11 +37,10 @@ LATENCY = re.compile(r"lockstep round trip: median (?P<median>[0-9.]+) us, p99 (
 STEPPED = re.compile(r"stepped (?P<sim>[0-9.]+) s of sim time in (?P<wall>[0-9.]+) s of wall time")
 
 
-def sim_settings(scenario) -> WorldSettings:
-    """The WorldSettings the sim node uses: its params file, then the scenario's rates."""
+def sim_parameters(scenario) -> dict:
+    """The sim node's parameters in the scenario's run: its params file, then what the scenario sets."""
     doc = yaml.safe_load((REPO / "config" / "params" / "sim.yaml").read_text())
-    params = doc["mpc3_sim"]["ros__parameters"]
-    return WorldSettings(**world_settings_values({**params, "physics_rate_hz": scenario.sim.physics_rate_hz}))
+    return {**doc["mpc3_sim"]["ros__parameters"], **scenario.sim.node_parameters()}
 
 
 def main() -> int:
@@ -49,13 +49,14 @@ def main() -> int:
     args = parser.parse_args()
     scenario = load_scenario(scenario_path(args.scenario))
 
-    pure = paper_run(scenario.orientation_deg, settings=sim_settings(scenario),
-                     control_rate_hz=scenario.sim.control_rate_hz)
+    params = sim_parameters(scenario)
+    pure = paper_run(scenario.orientation_deg, settings=WorldSettings(**world_settings_values(params)),
+                     control_rate_hz=params["control_rate_hz"])
     print(f"pure physics : {pure.sim_time:7.2f} s sim in {pure.wall_time:6.2f} s wall = "
           f"{pure.real_time_factor:5.2f}x real time (finished: {pure.finished})")
 
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(90 + os.getpid() % 10)
+    env["ROS_DOMAIN_ID"] = str(claim_domains("bench").ids[0])   # locked until this process exits
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     with tempfile.TemporaryDirectory(prefix="mpc3_bench_") as tmp:
         bag = Path(tmp) / "bag"

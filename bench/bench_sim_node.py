@@ -99,7 +99,9 @@ def main() -> None:
     if args.replier:
         replier(args.steps, args.torque)
         return
-    env = dict(os.environ, ROS_DOMAIN_ID=str(200 + os.getpid() % 30), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    from mpc3_common.domains import claim_domains
+
+    env = dict(os.environ, ROS_DOMAIN_ID=str(claim_domains("bench").ids[0]), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=os.pathsep.join([str(REPO / "src" / "mpc3_sim"), os.environ.get("PYTHONPATH", "")]))
     sim = subprocess.Popen([sys.executable, "-m", "mpc3_sim.sim_node", "--ros-args", "-p",
                             f"network_config:={args.network}", "-p", f"control_rate_hz:={args.control_rate}",

@@ -164,7 +164,10 @@ def main() -> int:
     from mpc3_common.config.scenario import profile_speed
 
     env = workspace_env(args.install) if args.install else dict(os.environ)
-    env.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    if "ROS_DOMAIN_ID" not in env:
+        from mpc3_common.domains import claim_domains
+
+        env["ROS_DOMAIN_ID"] = str(claim_domains("bench").ids[0])   # locked until this process exits
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     os.environ.update(env)                # config_dir() and rclpy read the process environment

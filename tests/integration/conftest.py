@@ -29,12 +29,21 @@ SOURCE_PATH = os.pathsep.join(str(REPO / "src" / p) for p in PACKAGES)
 OUR_PROFILE = str(quick_discovery_profile())
 os.environ.setdefault(PROFILES_VAR, OUR_PROFILE)
 
+# This pytest run's block of the tests' ROS_DOMAIN_ID range, locked until the session ends, so two sessions (make test
+# beside make test-slow) never share a domain; the tests take its ids in turn.
+SESSION_DOMAINS = 8
+_session_claim = None
 _domain_counter = itertools.count()
 
 
 def next_domain_id() -> int:
-    """A ROS_DOMAIN_ID no other test of this pytest run (or, very likely, of another run) uses at once."""
-    return 1 + (os.getpid() * 7 + next(_domain_counter)) % 100
+    """The next ROS_DOMAIN_ID of this pytest run's locked block (mpc3_common.domains)."""
+    global _session_claim
+    if _session_claim is None:
+        from mpc3_common.domains import claim_domains
+
+        _session_claim = claim_domains("tests", SESSION_DOMAINS)
+    return _session_claim.ids[next(_domain_counter) % len(_session_claim.ids)]
 
 
 @pytest.fixture

@@ -139,6 +139,6 @@ def test_scenario_runner_refuses_a_broken_scenario_before_starting_anything(tmp_
     assert result.returncode == 2, result.stderr
     assert "Traceback" not in result.stderr
     lines = result.stderr.strip().splitlines()
-    assert lines[0].startswith(f"error: {path}: scenario.drivetrain: "), result.stderr
+    assert lines[0].startswith(f"scenario: error: {path}: scenario.drivetrain: "), result.stderr
     assert not (tmp_path / "runs").exists()
 

@@ -125,5 +125,5 @@ def test_cli_reports_and_fails_cleanly(tmp_path, capsys):
     assert repair_main([str(bag)]) == 0
     out = capsys.readouterr().out
     assert "repaired (mcap), 41 messages in 2 topics" in out
-    assert repair_main([str(tmp_path / "missing")]) == 1
+    assert repair_main([str(tmp_path / "missing")]) == 2                 # bad input: one line, exit 2
     assert "not a bag directory" in capsys.readouterr().err

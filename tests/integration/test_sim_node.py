@@ -304,6 +304,28 @@ def test_broken_config_exits_2_naming_the_file(node_env, tmp_path):
     assert "does_not_exist.yaml" in log and "Traceback" not in log
 
 
+@pytest.mark.parametrize("breakage", ["too_wide", "not_utf8", "directory"])
+def test_a_network_the_robot_cannot_use_exits_2_in_one_line(node_env, tmp_path, breakage):
+    """A pipe too wide for the modules (a file both loaders accept), bytes that are no text, a folder."""
+    network = tmp_path / "network.yaml"
+    text = (REPO / "config" / HORIZONTAL).read_text()
+    if breakage == "too_wide":
+        network.write_text(text.replace("inner_radius: 0.1379", "inner_radius: 0.3").replace("0.4188", "0.9"))
+    elif breakage == "not_utf8":
+        network.write_bytes(text.encode()[:50] + b"\xff\xfe")
+    else:
+        network.mkdir()
+    sim = start_sim(node_env, tmp_path, network_config=str(network))
+    with sim:
+        sim.proc.wait(60)
+        log = sim.log()
+    assert sim.proc.returncode == 2, log
+    errors = [line for line in log.splitlines() if "[ERROR]" in line]
+    assert len(errors) == 1 and str(network) in errors[0] and "Traceback" not in log, log
+    if breakage == "too_wide":
+        assert "network.inner_radius: the robot does not fit the pipe" in errors[0]
+
+
 def test_bad_parameter_exits_2_with_the_range(node_env, tmp_path):
     sim = start_sim(node_env, tmp_path, control_rate_hz=100.0)
     with sim:

@@ -114,7 +114,7 @@ p.add_argument("--no-analysis", action="store_true"); p.add_argument("--quiet", 
 a = p.parse_args()
 print("domain", os.environ["ROS_DOMAIN_ID"], os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"], "max", a.max_sim_time)
 if a.drivetrain == "rigid":
-    print("error: scenario failed: robot stalled", file=sys.stderr)
+    print("scenario: error: paper_mu0_rigid failed: robot stalled", file=sys.stderr)
     sys.exit(1)
 path = config_dir() / "networks" / "paper.yaml"
 net = PipeNetwork.from_config(load_network(path))
@@ -123,7 +123,7 @@ if a.drivetrain == "predefined":  # stalls half way: a bag, and a failed run
     run = run.subset(run.s < net.length / 2)
 bf.write_bag(a.bag, run, bf.run_custom_data(path, 0.0, drivetrain=a.drivetrain, scenario=a.scenario))
 if a.drivetrain == "predefined":
-    print("error: scenario paper_mu0 failed: robot stalled", file=sys.stderr)
+    print("scenario: error: paper_mu0 failed: robot stalled", file=sys.stderr)
     sys.exit(1)
 """
 
@@ -149,18 +149,19 @@ def test_main_runs_the_matrix_reports_the_failure_and_writes_results(tmp_path, f
                        "--domain-base", "60"])
     assert code == sweep.EXIT_FAILED
     err = capsys.readouterr().err
-    assert f"paper_mu0_rigid: exit code 1: error: scenario failed: robot stalled; log: {runs_dir / 'logs'}" in err
+    assert ("paper_mu0_rigid: exit code 1: scenario: error: paper_mu0_rigid failed: robot stalled; log: "
+            f"{runs_dir / 'logs'}") in err
     ok_log = (runs_dir / "logs" / "paper_mu0_ood3.log").read_text()
     assert f"domain 60 LOCALHOST max {sweep.QUICK_SIM_TIME}" in ok_log
     assert "domain 61 LOCALHOST" in (runs_dir / "logs" / "paper_mu0_rigid.log").read_text()
     md = (out / "results.md").read_text()
     assert "- runs: 1 of 3 ran and were analysed" in md
     stalled = next(ln for ln in md.splitlines() if ln.startswith("| paper_mu0_predefined |"))
-    assert "FAILED: exit code 1: error: scenario paper_mu0 failed: robot stalled; bag analysed" in stalled
+    assert "FAILED: exit code 1: scenario: error: paper_mu0 failed: robot stalled; bag analysed" in stalled
     assert "Runs that did not reach the end: `paper_mu0_predefined`." in md
     # it got into the elbow before it stalled; its design orientation is the scenario file's
     assert "- `predefined` (bend speeds computed for mu = 0 deg): bend APE 0.00% at mu = 0 deg." in md
-    assert "FAILED: exit code 1: error: scenario failed: robot stalled" in md
+    assert "FAILED: exit code 1: scenario: error: paper_mu0_rigid failed: robot stalled" in md
     assert "paper_mu0_rigid.log" in md
     assert "- command: `sweep --drivetrains ood3,rigid" in md and "sim time limited to 6 s" in md
     assert "### mu = 0 deg" in md

@@ -19,15 +19,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mpc3_common import interfaces as api
-from mpc3_common.config import ConfigError, config_dir, resolve_config_path
+from mpc3_common.cli import EXIT_FAILED, EXIT_OK, ArgumentParser, UsageError, cli_main
+from mpc3_common.cli_types import finite_float, positive_float
+from mpc3_common.config import config_dir, resolve_config_path
 from mpc3_common.config.scenario import ScenarioConfig, load_scenario, profile_speed
 from mpc3_monitor.health import StallWatch
 
 from .discovery_profile import quick_discovery
 from .ros2run import ExecutableNotFoundError, ros2_run_command, start
 from .service_call import ServiceCallError, call_service
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 
 
 class ScenarioFailedError(RuntimeError):
@@ -62,9 +62,7 @@ def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> d
     robot = str(resolve_config_path(scenario.robot))
     sim = {
         "use_sim_time": False, "robot_config": robot, "network_config": network,
-        "orientation_deg": scenario.orientation_deg, "mode": scenario.sim.mode,
-        "physics_rate_hz": scenario.sim.physics_rate_hz, "control_rate_hz": scenario.sim.control_rate_hz,
-        "real_time_factor": scenario.sim.real_time_factor, "stop_at_end": False,
+        "orientation_deg": scenario.orientation_deg, **scenario.sim.node_parameters(),
         # The runner resumes the sim once the recorder subscribes to its topics, so the bag has the first step.
         "start_paused": True,
     }
@@ -313,10 +311,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     env["PYTHONUNBUFFERED"] = "1"
     log_dir.mkdir(parents=True, exist_ok=True)
     commands = node_commands(scenario, bag, env)
-    from mpc3_common.config import load_network
-    from mpc3_common.geometry import PipeNetwork
-
-    network = PipeNetwork.from_config(load_network(resolve_config_path(scenario.network)))
+    network = check_inputs(scenario)
     context = rclpy.Context()
     domain = int(env.get("ROS_DOMAIN_ID", "0"))
     with quick_discovery():         # this process's participant only: the nodes get `env`
@@ -439,12 +434,28 @@ def apply_overrides(scenario: ScenarioConfig, drivetrain: str | None, orientatio
     return ScenarioConfig.model_validate(data)
 
 
+def check_inputs(scenario: ScenarioConfig):
+    """The scenario's network (a PipeNetwork) once its network and robot files are valid and the robot fits the
+    pipe; ConfigError (file, key, reason) otherwise. Nothing is started."""
+    from mpc3_common.config import load_network, load_robot
+    from mpc3_common.config.fit import check_robot_fits
+    from mpc3_common.geometry import PipeNetwork
+
+    network_file, robot_file = resolve_config_path(scenario.network), resolve_config_path(scenario.robot)
+    network = PipeNetwork.from_config(load_network(network_file))
+    check_robot_fits(load_robot(robot_file), network.inner_radius, str(network_file), str(robot_file))
+    return network
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="scenario", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="scenario", description=__doc__.splitlines()[0])
     parser.add_argument("scenario", help="scenario file (config/scenarios/*.yaml, or a name like paper_mu0)")
-    parser.add_argument("--drivetrain", choices=["ood3", "rigid", "mrinspect", "predefined"])
-    parser.add_argument("--orientation-deg", type=float)
-    parser.add_argument("--max-sim-time", type=float, help="override the scenario's sim-time limit (s)")
+    parser.add_argument("--drivetrain", choices=list(api.DRIVETRAINS))
+    parser.add_argument("--orientation-deg", type=finite_float)
+    parser.add_argument("--max-sim-time", type=positive_float, help="override the scenario's sim-time limit (s)")
+    parser.add_argument("--check", action="store_true",
+                        help="validate the scenario, its network and robot files and whether the robot fits, "
+                             "then exit (0: all good, 2: the first problem)")
     parser.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where bags go (default: runs/)")
     parser.add_argument("--bag", type=Path, help="bag path (default: runs/<date>_<scenario>_<drivetrain>)")
     parser.add_argument("--no-analysis", action="store_true", help="only record the bag")
@@ -459,26 +470,25 @@ def scenario_path(text: str) -> Path:
     return config_dir() / "scenarios" / f"{text}.yaml"
 
 
+@cli_main("scenario", input_errors=(ExecutableNotFoundError,))
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    try:
-        scenario = load_scenario(scenario_path(args.scenario))
-        scenario = apply_overrides(scenario, args.drivetrain, args.orientation_deg, args.max_sim_time)
-    except ConfigError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    scenario = load_scenario(scenario_path(args.scenario))
+    scenario = apply_overrides(scenario, args.drivetrain, args.orientation_deg, args.max_sim_time)
+    network = check_inputs(scenario)
+    if args.check:
+        print(f"{scenario.name}: ok: network {scenario.network} ({network.length:.3f} m, {len(network.sections)}"
+              f" sections), robot {scenario.robot}, orientation {scenario.orientation_deg:g} deg,"
+              f" drivetrain {scenario.drivetrain}")
+        return EXIT_OK
     bag = args.bag or default_bag_path(args.runs_dir, scenario, scenario.drivetrain)
     if bag.exists():
-        print(f"error: {bag}: bag exists already; choose another --bag", file=sys.stderr)
-        return EXIT_USAGE
+        raise UsageError(f"--bag: {bag}: a bag exists there already (a bag is never overwritten)")
     bag.parent.mkdir(parents=True, exist_ok=True)
     try:
         result = run_scenario(scenario, bag, bag.parent / f"{bag.name}_logs", progress=not args.quiet)
-    except ExecutableNotFoundError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
     except ScenarioFailedError as exc:
-        print(f"error: scenario {scenario.name} failed: {exc}", file=sys.stderr)
+        print(f"scenario: error: {scenario.name} failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
     print(f"{scenario.name}: {result.stop_reason} at t = {result.sim_time:.2f} s sim "
           f"({result.wall_time:.1f} s wall, {result.real_time_factor:.1f}x real time), s = {result.final_s:.3f} m")

@@ -5,7 +5,8 @@ docs/results.md generated from the bags.
                                 [--jobs 2] [--runs-dir runs/sweep-<date>] [--out docs] [--quick]
 
 Each run is the installed `scenario` executable in a subprocess with its own ROS_DOMAIN_ID (domain base + run
-index) and localhost discovery, so parallel runs never see each other.
+index) and localhost discovery, so parallel runs never see each other. The ids are locked from the sweep's range
+(mpc3_common.domains) for the sweep's lifetime unless --domain-base names them.
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from mpc3_common import interfaces as api
+from mpc3_common.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgumentParser, cli_main
 from mpc3_common.cli_types import positive_float, positive_int
+from mpc3_common.domains import MAX_DOMAIN_ID, RANGES, DomainsBusyError, claim_domains
 
 from .results_report import (
     LOW_FRICTION_FAMILY,
@@ -35,12 +38,10 @@ from .results_report import (
     SweepFacts,
 )
 
-EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 DRIVETRAINS = api.DRIVETRAINS
 ORIENTATIONS_DEG = (0.0, 30.0, 60.0)
 LOW_FRICTION_SCENARIO = "low_friction_mu0"
-DOMAIN_BASE = 40
-MAX_DOMAIN_ID = 101  # the largest ROS_DOMAIN_ID whose DDS ports are valid on Linux
+DOMAIN_BASE = RANGES["sweep"].start
 QUICK_SIM_TIME = 6.0  # s, --quick
 
 
@@ -115,12 +116,12 @@ def job_env(base: Mapping[str, str], job: Job) -> dict[str, str]:
 
 
 def last_error_line(log: Path) -> str:
-    """The runner's `error: ...` line of a log, else its last non-empty line."""
+    """The runner's `scenario: error: ...` line of a log, else its last non-empty line."""
     try:
         lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
     except OSError:
         return "no log"
-    errors = [ln for ln in lines if ln.startswith("error:")]
+    errors = [ln for ln in lines if ln.startswith("scenario: error:")]
     return (errors[-1] if errors else lines[-1] if lines else "no output")[:300]
 
 
@@ -259,7 +260,7 @@ def _orientations(text: str) -> list[float]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
+    p = ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
     p.add_argument("--drivetrains", type=_drivetrains, default=list(DRIVETRAINS),
                    help=f"comma-separated (default: {','.join(DRIVETRAINS)})")
     p.add_argument("--orientations", type=_orientations, default=list(ORIENTATIONS_DEG),
@@ -272,7 +273,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-sim-time", type=positive_float, help="sim-time limit of every run (s)")
     p.add_argument("--quick", action="store_true",
                    help=f"short runs for tests: --max-sim-time {QUICK_SIM_TIME:g} unless given")
-    p.add_argument("--domain-base", type=int, default=DOMAIN_BASE, help="ROS_DOMAIN_ID of run 0 (default 40)")
+    p.add_argument("--domain-base", type=int,
+                   help=f"ROS_DOMAIN_ID of run 0, the others following (default: the first free block of the "
+                        f"sweep's range {RANGES['sweep'].start}..{RANGES['sweep'].stop - 1}, locked)")
     p.add_argument("--run-timeout", type=positive_float, help="kill a run after this many wall seconds")
     p.add_argument("--no-figures", dest="figures", action="store_false", help="no PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -292,6 +295,7 @@ def design_orientation_of(job: Job) -> float | None:
         return None
 
 
+@cli_main("sweep", input_errors=(DomainsBusyError,))
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
@@ -303,12 +307,18 @@ def main(argv: list[str] | None = None) -> int:
     max_sim_time = args.max_sim_time if args.max_sim_time is not None else (QUICK_SIM_TIME if args.quick else None)
     runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
-                      args.low_friction, args.domain_base)
-    last_domain = jobs[-1].domain_id
-    if args.domain_base < 0 or last_domain > MAX_DOMAIN_ID:
-        print(f"sweep: error: --domain-base: {len(jobs)} runs need ROS_DOMAIN_ID {args.domain_base}.."
-              f"{last_domain}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
-        return EXIT_USAGE
+                      args.low_friction, 0)
+    claim = None
+    if args.domain_base is None:
+        claim = claim_domains("sweep", len(jobs))       # held until this process exits
+        domain_base = claim.ids[0]
+    else:
+        domain_base = args.domain_base
+        if domain_base < 0 or domain_base + len(jobs) - 1 > MAX_DOMAIN_ID:
+            print(f"sweep: error: --domain-base: {len(jobs)} runs need ROS_DOMAIN_ID {domain_base}.."
+                  f"{domain_base + len(jobs) - 1}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
+            return EXIT_USAGE
+    jobs = [replace(j, domain_id=domain_base + j.index) for j in jobs]
     existing = [j.bag for j in jobs if j.bag.exists()]
     if existing:
         print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)

@@ -347,14 +347,25 @@ class PipeNetwork:
         p = self.positions(s)
         idx = np.array([self.section_index(x) for x in s])
         found: dict[tuple[int, int], tuple[float, float, float]] = {}
-        chunk = max(1, 4_000_000 // max(len(s), 1))
-        for a in range(0, len(s), chunk):
-            dist = np.linalg.norm(p[a : a + chunk, None, :] - p[None, :, :], axis=2)
-            far = np.abs(s[a : a + chunk, None] - s[None, :]) > math.pi * r
-            upper = np.arange(a, a + dist.shape[0])[:, None] < np.arange(len(s))[None, :]
-            for i, j in np.argwhere(far & upper & (dist < 2.0 * r * (1.0 - 1e-9))):
-                key = (int(idx[a + i]), int(idx[j]))
-                d = float(dist[i, j])
-                if key not in found or d < found[key][2]:
-                    found[key] = (float(s[a + i]), float(s[j]), d)
+        # Only points in the same or a neighbouring cube of side 2 r can be closer than 2 r: compare those blocks
+        # (linear in the number of points, where all pairs would be quadratic).
+        cells = np.floor(p / (2.0 * r)).astype(np.int64)
+        keys, inverse = np.unique(cells, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        members = np.split(np.argsort(inverse, kind="stable"), np.cumsum(np.bincount(inverse))[:-1])
+        where = {tuple(k): m for k, m in zip(keys.tolist(), members, strict=True)}
+        offsets = [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)]
+        for key, a in where.items():
+            for dx, dy, dz in offsets:
+                b = where.get((key[0] + dx, key[1] + dy, key[2] + dz))
+                if b is None:
+                    continue
+                dist = np.linalg.norm(p[a][:, None, :] - p[b][None, :, :], axis=2)
+                keep = (a[:, None] < b[None, :]) & (np.abs(s[a][:, None] - s[b][None, :]) > math.pi * r) \
+                    & (dist < 2.0 * r * (1.0 - 1e-9))
+                for i, j in np.argwhere(keep):
+                    ia, jb = int(a[i]), int(b[j])
+                    pair, d = (int(idx[ia]), int(idx[jb])), float(dist[i, j])
+                    if pair not in found or d < found[pair][2]:
+                        found[pair] = (float(s[ia]), float(s[jb]), d)
         return sorted(found.values())

@@ -124,6 +124,10 @@ RUN_INFO_ORIENTATION_DEG = "orientation_deg"
 # DIFFERENTIAL_RUN_INFO keys: the differential owns the drivetrain.
 RUN_INFO_DRIVETRAIN = "drivetrain"
 
+# ---- the bag's custom metadata that the monitor writes at the end of a run -------------------------------------
+BAG_FINISHED_SIM_TIME = "mpc3.finished_at_sim_time"   # s, when the body left the far end (FINISHED true)
+BAG_FINISHED_S = "mpc3.finished_at_s"                 # m, the body's arc length then
+
 # ---- diagnostics (status names and the keys other packages read) -----------------------------------------------
 SIM_STATUS = "mpc3_sim: simulator"
 DIFFERENTIAL_STATUS = "mpc3_differential: drivetrain"

@@ -25,6 +25,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Float64MultiArray, String
 
 from mpc3_common import interfaces as api
+from mpc3_common.cli import EXIT_BUG, EXIT_OK, EXIT_USAGE, INPUT_ERRORS, one_line, report_bug
 from mpc3_common.executors import make_executor
 from mpc3_common.param_table import refuse_change
 from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
@@ -282,19 +283,22 @@ def main(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     node = None
-    code = 0
+    code = EXIT_OK
     try:
         try:
             node = DifferentialNode()
-        except StartupError as exc:
-            rclpy.logging.get_logger(api.DIFFERENTIAL_NODE).error(str(exc))
-            return 2
+        except (StartupError, *INPUT_ERRORS) as exc:
+            rclpy.logging.get_logger(api.DIFFERENTIAL_NODE).error(one_line(exc))
+            return EXIT_USAGE
         executor = make_executor(str(node.values["executor"]), node.context)
         executor.add_node(node)
         while not stop and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # a bug: its traceback and a request for a report, then a clean exit
+        report_bug(api.DIFFERENTIAL_NODE, exc)
+        code = EXIT_BUG
     finally:
         if node is not None:
             node.destroy_node()

@@ -10,20 +10,15 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from mpc3_common.cli import EXIT_OK, ArgumentParser, UsageError, cli_main
 from mpc3_common.cli_types import finite_float, non_negative_float, positive_float
 
+from .analysis.bag_reader import AnalysisError
 from .analysis.pipeline import AnalysisOptions
-
-EXIT_OK, EXIT_USAGE = 0, 2
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line and exit 2, like every other error of this tool
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="analyze", description="Slip, drag and track-speed analysis of recorded MPC-III runs "
+    p = ArgumentParser(prog="analyze", description="Slip, drag and track-speed analysis of recorded MPC-III runs "
                 "(rosbag2, MCAP or sqlite3): paper-style tables (CSV, Markdown) and PNG figures.")
     p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 bag directory (or a bare .mcap / .db3 file)")
     p.add_argument("--out", metavar="DIR", help="output folder (default: <bag>/analysis/; with several bags "
@@ -51,15 +46,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+@cli_main("analyze", input_errors=(AnalysisError,))
 def main(args: Sequence[str] | None = None) -> int:
-    try:
-        parsed = build_parser().parse_args(list(sys.argv[1:] if args is None else args))
-    except SystemExit as exc:  # --help (0) or a usage error (2, its one line already printed)
-        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    parsed = build_parser().parse_args(list(sys.argv[1:] if args is None else args))
     if parsed.measured_mu and parsed.orientation_deg is not None:
-        print("analyze: error: --measured-mu and --orientation-deg exclude each other", file=sys.stderr)
-        return EXIT_USAGE
-    from .analysis import AnalysisError, AnalysisOptions, analyze_bags, print_report
+        raise UsageError("--measured-mu and --orientation-deg exclude each other")
+    from .analysis import analyze_bags, print_report
 
     options = AnalysisOptions(
         network=parsed.network, orientation_deg=parsed.orientation_deg, measured_mu=parsed.measured_mu,
@@ -67,14 +59,7 @@ def main(args: Sequence[str] | None = None) -> int:
         slip_threshold=parsed.slip_threshold, min_normal_force=parsed.min_normal_force,
         figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty(),
         end_at_stop=not parsed.whole_bag)
-    try:
-        report = analyze_bags(parsed.bags, parsed.out, options)
-    except AnalysisError as exc:
-        print(f"analyze: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("analyze: interrupted", file=sys.stderr)
-        return 130
+    report = analyze_bags(parsed.bags, parsed.out, options)
     if not parsed.quiet:
         print_report(report)
     return EXIT_OK

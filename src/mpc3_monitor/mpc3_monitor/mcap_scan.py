@@ -150,12 +150,16 @@ def _chunk_records(body: memoryview) -> list[tuple[int, memoryview]]:
     return out
 
 
+class NotMcapError(ValueError):
+    """The file does not start with the MCAP magic: nothing in it can be recovered."""
+
+
 def scan_mcap(path: str | Path) -> ScanResult:
-    """Every intact schema, channel and message of `path`, in file order."""
+    """Every intact schema, channel and message of `path`, in file order; NotMcapError for a file that is none."""
     data = Path(path).read_bytes()
     result = ScanResult(file_size=len(data))
     if data[:8] != MAGIC:
-        raise ValueError(f"{path}: not an MCAP file (bad magic)")
+        raise NotMcapError(f"{path}: not an MCAP file (no MCAP magic in its first 8 of {len(data)} bytes)")
     cur = _Cursor(data, 8)
     for op, body, end in _records(cur):
         try:

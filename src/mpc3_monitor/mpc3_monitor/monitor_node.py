@@ -33,9 +33,10 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Bool, Float64, Float64MultiArray, MultiArrayDimension, String
 
 from mpc3_common import interfaces as api
+from mpc3_common.cli import EXIT_BUG, EXIT_OK, EXIT_USAGE, INPUT_ERRORS, one_line, report_bug
 from mpc3_common.executors import make_executor
 from mpc3_common.param_table import declare_validated, first_line, refuse_change
 from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
@@ -109,6 +110,7 @@ class MonitorNode(Node):
         self.contact = [ContactLossWatch(self.params.contact_min_force, self.params.contact_loss_debounce)
                         for _ in TRACKS]
         self.stall = StallWatch(self.params.stall_distance, self.params.stall_time)
+        self.finished = False           # /mpc3/finished: the body has left the far end
         self.peers = PeerWatch(self.params.peer_timeout, time.monotonic())
         self.motor_command = 0.0
         self.latest: m.TrackMetrics | None = None
@@ -132,7 +134,7 @@ class MonitorNode(Node):
             api.CLOCK: self._on_clock, api.JOINT_STATES: self._on_joint_states,
             api.TRACK_TORQUE_COMMAND: self._on_torque, api.PROGRESS: self._on_progress,
             api.MOTOR_COMMAND: self._on_motor_command, api.SIM_RUN_INFO: self._on_sim_run_info,
-            api.DIFFERENTIAL_RUN_INFO: self._on_differential_run_info,
+            api.DIFFERENTIAL_RUN_INFO: self._on_differential_run_info, api.FINISHED: self._on_finished,
         }
         for i in range(len(TRACKS)):
             handlers[api.TRACK_CONTACTS[i]] = partial(self._on_contact, i)
@@ -279,6 +281,14 @@ class MonitorNode(Node):
         self.drivetrain = info.drivetrain
         self._set_custom_data({"mpc3.drivetrain": info.drivetrain})
 
+    def _on_finished(self, data: bytes) -> None:
+        """The end of the run, written into the bag's metadata: when (sim time) and where (s) it happened."""
+        self.finished = bool(deserialize_message(data, Bool).data)
+        if not self.finished:
+            return                                      # a reset run starts over: its end is still to come
+        s = self.inputs.progress[0] if self.inputs.progress is not None else math.nan
+        self._set_custom_data({api.BAG_FINISHED_SIM_TIME: f"{self._sim_now():.6f}", api.BAG_FINISHED_S: f"{s:.6f}"})
+
     def _set_custom_data(self, values: dict[str, str]) -> None:
         if self.recorder is not None and self.recorder.is_open:
             self.recorder.set_custom_data(values)
@@ -304,7 +314,8 @@ class MonitorNode(Node):
         fields = api.PROGRESS_LAYOUT.read(values)
         s, section, mu = fields["s"], int(fields["section_index"]), fields["mu"]
         self.inputs.progress = (s, section, mu)
-        self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
+        if not self.finished:       # past the far end the robot stops by design (the sim's at_end)
+            self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
 
     def _on_contact(self, i: int, data: bytes) -> None:
         try:
@@ -370,6 +381,8 @@ class MonitorNode(Node):
             state = None if tm is None else int(tm.state[i])
             slip = math.nan if tm is None else float(tm.slip[i])
             level, message = track_level(state, slip, self.contact[i].lost, stalled)
+            if self.finished:           # out of the pipe: no contact, no progress, and rightly so
+                level, message = OK, "finished: the body has left the far end"
             values: dict[str, object] = {"slip_ratio": slip, "normal_force": float(self.inputs.fz[i]),
                                          "state": m.ContactState(state).name.lower() if state is not None else "",
                                          "theory_speed": float(self.latest_theory[i]),
@@ -446,16 +459,13 @@ def main(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     node: MonitorNode | None = None
     executor: Any = None
+    code = EXIT_OK
     try:
-        from mpc3_common.config import ConfigError
-
         try:
             node = MonitorNode()
-        except (StartupError, ConfigError) as exc:
-            lines = str(exc).splitlines()
-            rclpy.logging.get_logger(api.MONITOR_NODE).error(
-                lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
-            return 2
+        except (StartupError, *INPUT_ERRORS) as exc:
+            rclpy.logging.get_logger(api.MONITOR_NODE).error(one_line(exc))
+            return EXIT_USAGE
         executor = make_executor(node.params.executor, node.context)
         executor.add_node(node)
         while not stop["requested"] and rclpy.ok():
@@ -464,6 +474,9 @@ def main(args: list[str] | None = None) -> int:
             drain(node, executor, node.params.drain_timeout)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # a bug: the bag is still closed below, then the report
+        report_bug(api.MONITOR_NODE, exc)
+        code = EXIT_BUG
     finally:
         if node is not None:
             node.close_bag()
@@ -471,7 +484,7 @@ def main(args: list[str] | None = None) -> int:
                 executor.shutdown(timeout_sec=1.0)
             node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return code
 
 
 if __name__ == "__main__":

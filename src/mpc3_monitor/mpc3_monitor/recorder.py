@@ -225,9 +225,15 @@ class BagRecorder:
 
 
 def read_sidecar(bag: str | os.PathLike[str]) -> dict:
-    """The sidecar of a bag, or an empty description when it has none (a bag not written by BagRecorder)."""
+    """The sidecar of a bag, or an empty description when it has none (a bag not written by BagRecorder) or it
+    is unreadable (torn or overwritten): the storage file alone still gives the topics and counts."""
     path = Path(bag) / SIDECAR_NAME
+    empty: dict = {"custom_data": {}, "topics": []}
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (FileNotFoundError, json.JSONDecodeError):
-        return {"custom_data": {}, "topics": []}
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):           # missing, unreadable, not UTF-8, not JSON
+        return empty
+    if not isinstance(data, dict) or not isinstance(data.get("custom_data", {}), dict) \
+            or not isinstance(data.get("topics", []), list):
+        return empty
+    return data

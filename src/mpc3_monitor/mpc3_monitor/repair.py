@@ -8,7 +8,6 @@ survived; the database is checked and left as is. Both: metadata.yaml is rebuilt
 
 from __future__ import annotations
 
-import argparse
 import os
 import sqlite3
 import sys
@@ -21,8 +20,10 @@ from mcap.writer import Writer as McapFileWriter
 from rosbags.rosbag2 import Reader
 from rosbags.rosbag2.metadata import dump_qos_v9, parse_qos
 
+from mpc3_common.cli import EXIT_OK, EXIT_USAGE, ArgumentParser, cli_main, one_line
+
 from .bag_metadata import TopicSummary, dump_yaml, metadata_document, write_metadata
-from .mcap_scan import ScanResult, scan_mcap
+from .mcap_scan import NotMcapError, ScanResult, scan_mcap
 from .recorder import jazzy_typestore, read_sidecar
 
 
@@ -67,7 +68,8 @@ def bag_is_readable(bag: Path) -> bool:
 
 
 def _digests(sidecar: dict, topics: dict[str, _TopicAcc]) -> dict[str, str]:
-    known = {t["name"]: t.get("digest", "") for t in sidecar.get("topics", [])}
+    known = {t["name"]: str(t.get("digest", "")) for t in sidecar.get("topics", [])
+             if isinstance(t, dict) and isinstance(t.get("name"), str)}
     store = jazzy_typestore()
     out: dict[str, str] = {}
     for name, acc in topics.items():
@@ -163,7 +165,8 @@ def _document(bag: Path, storage: str, files: list[str], topics: dict[str, _Topi
               sidecar: dict) -> dict:
     digests = _digests(sidecar, topics)
     summaries = [TopicSummary(name, acc.msgtype, acc.qos, digests[name], acc.count) for name, acc in topics.items()]
-    return metadata_document(storage, files, summaries, start, end, sidecar.get("custom_data") or None)
+    custom = {str(k): str(v) for k, v in sidecar.get("custom_data", {}).items()}
+    return metadata_document(storage, files, summaries, start, end, custom or None)
 
 
 def repair_bag(bag: str | os.PathLike[str]) -> RepairReport:
@@ -186,28 +189,34 @@ def repair_bag(bag: str | os.PathLike[str]) -> RepairReport:
     if not mcaps and not dbs:
         raise RepairError(f"{bag}: no storage file (*.mcap or *.db3)")
     sidecar = read_sidecar(bag)
-    if mcaps:
-        report.storage = "mcap"
-        document = _repair_mcap(bag, sorted(set(mcaps)), report, sidecar)
-    else:
-        report.storage = "sqlite3"
-        document = _repair_sqlite3(bag, dbs, report, sidecar)
+    try:
+        if mcaps:
+            report.storage = "mcap"
+            document = _repair_mcap(bag, sorted(set(mcaps)), report, sidecar)
+        else:
+            report.storage = "sqlite3"
+            document = _repair_sqlite3(bag, dbs, report, sidecar)
+    except NotMcapError as exc:
+        raise RepairError(f"{exc}: nothing to recover") from None
+    except sqlite3.Error as exc:
+        raise RepairError(f"{bag}: the sqlite3 storage cannot be read ({exc}): nothing to recover") from None
     write_metadata(bag, document)
     report.action = "repaired"
     return report
 
 
+@cli_main("repair")
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="repair", description=__doc__.splitlines()[0])
+    parser = ArgumentParser(prog="repair", description=__doc__.splitlines()[0])
     parser.add_argument("bags", nargs="+", type=Path, help="bag directories")
     args = parser.parse_args(argv)
-    status = 0
+    status = EXIT_OK
     for bag in args.bags:
         try:
             report = repair_bag(bag)
-        except (RepairError, OSError, ValueError) as exc:
-            print(f"repair: {exc}", file=sys.stderr)
-            status = 1
+        except RepairError as exc:
+            print(f"repair: error: {one_line(exc)}", file=sys.stderr)
+            status = EXIT_USAGE
             continue
         print(f"{bag}: {report.action} ({report.storage}), {report.message_count} messages "
               f"in {len(report.counts)} topics")

@@ -30,6 +30,3 @@ def roller_yaw_torque(yaw: float, rate: float, module: ModuleConfig) -> float:
     return 0.0 if y is None else y.stiffness * yaw + y.damping * rate
 
 
-def preload_compression(module: ModuleConfig, contact_radius: float) -> float:
-    """m, compression of a module whose track touches a wall `contact_radius` from the robot axis."""
-    return module.extended_contact_radius - contact_radius

@@ -29,6 +29,7 @@ from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
 from mpc3_common import interfaces as api
+from mpc3_common.cli import EXIT_BUG, EXIT_OK, EXIT_USAGE, INPUT_ERRORS, one_line, report_bug
 from mpc3_common.executors import make_executor
 from mpc3_common.param_table import declare_validated, refuse_change
 
@@ -76,13 +77,16 @@ class Counters:
 def build_world(params: SimParams) -> Any:
     """The SimWorld for these parameters; config problems raise ConfigError (file, key, reason)."""
     from mpc3_common.config import load_robot, resolve_config_path
+    from mpc3_common.config.fit import check_robot_fits
     from mpc3_common.config.network import load_network
     from mpc3_common.geometry import PipeNetwork
 
     from .world import SimWorld, WorldSettings
 
-    robot = load_robot(resolve_config_path(params.robot_config))
-    network = PipeNetwork.from_config(load_network(resolve_config_path(params.network_config)))
+    robot_file, network_file = resolve_config_path(params.robot_config), resolve_config_path(params.network_config)
+    robot = load_robot(robot_file)
+    network = PipeNetwork.from_config(load_network(network_file))
+    check_robot_fits(robot, network.inner_radius, str(network_file), str(robot_file))
     settings = WorldSettings(**world_settings_values(params.__dict__))
     return SimWorld(robot, network, params.orientation_deg, settings), robot, network
 
@@ -283,7 +287,7 @@ class SimNode(Node):
         return self.clock_ns.stamp_ns(self.world.step_count) * 1e-9
 
     def run(self) -> None:
-        """Until shutdown (or the end, with stop_at_end)."""
+        """Until shutdown (or the end, with at_end = shutdown)."""
         lockstep = self.params.mode == "lockstep"
         if lockstep and not self.paused:
             self.get_logger().info("holding until a torque publisher (the differential) is matched on "
@@ -341,9 +345,17 @@ class SimNode(Node):
     def _on_finished(self, progress) -> None:
         self.finished = True
         self.pub_finished.publish(Bool(data=True))
+        at_end = self.params.at_end
+        then = {"hold": "holding the body at the exit, the tracks free", "pause": "paused (~/resume goes on)",
+                "continue": "going on", "shutdown": "shutting down"}[at_end]
         self.get_logger().info(f"finished: the body left the far end at t = {self._sim_time():.3f} s "
-                               f"(s = {progress.s:.4f} m)")
-        if self.params.stop_at_end:
+                               f"(s = {progress.s:.4f} m); at_end {at_end}: {then}")
+        if at_end == "hold":
+            self.world.hold_body()
+        elif at_end == "pause":
+            self.paused = True
+            self.stepping.pause()
+        elif at_end == "shutdown":
             self.pub_finished.wait_for_all_acked(Duration(seconds=1.0))
             self.stop_requested = True
 
@@ -351,6 +363,8 @@ class SimNode(Node):
         self.live = torques is not None
         if torques is None:
             self.count.limp_steps += 1
+            torques = self.zero
+        elif self.world.body_held:       # at the exit: the lockstep goes on, the tracks are left free
             torques = self.zero
         self.world.step(torques, self.substeps)
         self.count.steps += 1
@@ -426,6 +440,8 @@ class SimNode(Node):
         self.achieved_factor = self.meter.read(sim_time)
         if self.paused:
             state = "paused"
+        elif self.world.body_held:
+            state = "held at the exit"
         elif self.params.mode == "lockstep" and not self.armed:
             state = "waiting for a torque publisher"
         else:
@@ -441,6 +457,7 @@ class SimNode(Node):
             "limp_steps": self.count.limp_steps, "refused_commands": self.count.refused,
             "first_state_resends": self.count.first_state_resends,
             "stale_replies": self.inbox.stale, "torques_live": self.live, "finished": self.finished,
+            "at_end": self.params.at_end,
             "realtime_overruns": self.pacer.overruns,
             "lockstep_round_trip_median_us": self.round_trips.percentile_us(50),
             "lockstep_round_trip_p99_us": self.round_trips.percentile_us(99),
@@ -476,21 +493,21 @@ def main(args: list[str] | None = None) -> int:
                signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    code = 0
+    code = EXIT_OK
     try:
-        from mpc3_common.config import ConfigError
         try:
             node = SimNode()
-        except (StartupError, ConfigError) as exc:
-            lines = str(exc).splitlines()
-            logger = rclpy.logging.get_logger("mpc3_sim")
-            logger.error(lines[0] + (f" (and {len(lines) - 1} more problems)" if len(lines) > 1 else ""))
-            return 2
+        except (StartupError, *INPUT_ERRORS) as exc:
+            rclpy.logging.get_logger(api.SIM_NODE).error(one_line(exc))
+            return EXIT_USAGE
         if stop["requested"]:
             node.stop_requested = True
         node.run()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # a bug: its traceback and a request for a report, then a clean exit
+        report_bug(api.SIM_NODE, exc)
+        code = EXIT_BUG
     finally:
         if node is not None:
             node.close()

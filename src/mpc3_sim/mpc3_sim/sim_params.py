@@ -15,6 +15,7 @@ from mpc3_common.param_table import ParamSpec, by_name, check_all, check_named
 from .lockstep import substeps_per_control
 
 MODES = ("lockstep", "realtime")
+AT_END = ("hold", "pause", "continue", "shutdown")
 
 
 SPECS: tuple[ParamSpec, ...] = (
@@ -54,7 +55,10 @@ SPECS: tuple[ParamSpec, ...] = (
               0.0, 1000.0, dynamic=True, unit="Hz"),
     ParamSpec("max_track_torque", 5.0, "Commanded track torques are clamped to +-this (N m).", 0.0, 1000.0,
               dynamic=True, unit="N m"),
-    ParamSpec("stop_at_end", False, "Shut down cleanly (exit 0) once the body has left the far end."),
+    ParamSpec("at_end", "hold",
+              "What happens once the body has left the far end: hold (the body is held at the exit, the clock runs "
+              "on, the tracks are free and unpowered), pause (the clock stops, as ~/pause), continue (nothing: "
+              "the robot rolls or falls on), shutdown (the node exits 0).", choices=AT_END),
     ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
@@ -104,7 +108,7 @@ class SimParams:
     state_publish_rate_hz: float
     marker_rate_hz: float
     max_track_torque: float
-    stop_at_end: bool
+    at_end: str
     start_paused: bool
     executor: str
 

@@ -16,13 +16,14 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from mpc3_common.config.fit import preload_compression, robot_fit_problem
 from mpc3_common.config.robot import RobotConfig
 from mpc3_common.geometry import PipeNetwork
 
 from . import contacts as contact_math
 from .caster_lever import slide_torque
 from .cornering import across_track, cornering_ratio, follow, roller_slip, slip_angle
-from .module_springs import module_spring_force, preload_compression, roller_yaw_torque, tilt_spring_torque
+from .module_springs import module_spring_force, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, roller_offsets, yawed_rollers
 
@@ -158,12 +159,10 @@ class SimWorld:
         self.start_s = robot.body.length / 2.0 if start_s is None else float(start_s)
         if not 0.0 <= self.start_s <= network.length:
             raise ValueError(f"start_s = {self.start_s} m is outside the network [0, {network.length:.4f}] m")
+        fit_problem = robot_fit_problem(robot, network.inner_radius)
+        if fit_problem is not None:
+            raise ValueError(fit_problem)
         self.preload = preload_compression(robot.module, network.inner_radius)
-        if not 0.0 <= self.preload < robot.module.spring.max_compression:
-            raise ValueError(
-                f"the robot does not fit the pipe: extended contact radius {robot.module.extended_contact_radius} m"
-                f" against inner radius {network.inner_radius} m gives a compression of {self.preload * 1e3:.2f} mm,"
-                f" allowed [0, {robot.module.spring.max_compression * 1e3:.1f}) mm")
         self.dt = 1.0 / settings.physics_rate_hz
         self.urdf = robot_urdf(robot)
         self.joint_names: tuple[str, ...] = joint_names(robot)
@@ -199,6 +198,7 @@ class SimWorld:
         self.step_count = 0
         self._last_torques = np.zeros(3)
         self._cache: dict[str, tuple[int, object]] = {}   # query -> (step_count, answer): one read per step
+        self._hold: int | None = None                     # the fixed constraint that holds the body, if any
         self._apply_springs()
 
     def _load_robot(self) -> None:
@@ -445,6 +445,23 @@ class SimWorld:
     def reset(self) -> None:
         """Back to the insertion state at time 0 (the world is rebuilt, so a reset run repeats bit for bit)."""
         self._build()
+
+    def hold_body(self) -> None:
+        """Hold the body where it is now (a fixed constraint to the world, its velocity zeroed); the modules, their
+        springs and the tracks stay free. Undone by reset()."""
+        if self._hold is not None:
+            return
+        c = self._client
+        pos, orn = p.getBasePositionAndOrientation(self._robot, physicsClientId=c)
+        p.resetBaseVelocity(self._robot, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
+        self._hold = p.createConstraint(self._robot, -1, -1, -1, p.JOINT_FIXED, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0],
+                                        pos, childFrameOrientation=orn, physicsClientId=c)
+        p.changeConstraint(self._hold, maxForce=1e6, physicsClientId=c)
+        self._cache.clear()
+
+    @property
+    def body_held(self) -> bool:
+        return self._hold is not None
 
     def close(self) -> None:
         if self._client is not None and p.isConnected(self._client):

@@ -44,6 +44,8 @@ def read_yaml(path: str | os.PathLike[str]) -> Any:
         raise ConfigError.single(str(path), "<file>", "file not found") from None
     except OSError as exc:
         raise ConfigError.single(str(path), "<file>", f"cannot read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError.single(str(path), "<file>", f"not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     try:
         return yaml.load(text, Loader=_UniqueKeyLoader)
     except yaml.YAMLError as exc:

@@ -13,11 +13,21 @@ from .base import Finite, Length, NonNegative, Positive, StrictModel
 from .errors import ConfigError, ConfigProblem
 from .loader import load_model
 
-Vector3 = Annotated[tuple[Finite, Finite, Finite], Field(strict=False)]  # YAML lists are accepted
+# Bounds that keep the geometry finite and the wall mesh buildable (a ring every 20 mm: 1 km of pipe is about
+# five million triangles); far beyond any pipe network an in-pipe robot inspects in one run.
+MAX_LENGTH = 1000.0          # m, of one section and of the whole network
+MIN_RADIUS, MAX_RADIUS = 0.01, 10.0   # m, the pipe's inner radius
+MAX_BEND_RADIUS = 1000.0     # m
+MAX_COORDINATE = 1.0e6       # m, |x|, |y|, |z| of the start and the components of its direction and normal
+MAX_SECTIONS = 1000
+
+Coordinate = Annotated[float, Field(ge=-MAX_COORDINATE, le=MAX_COORDINATE, allow_inf_nan=False, strict=False)]
+Vector3 = Annotated[tuple[Coordinate, Coordinate, Coordinate], Field(strict=False)]  # YAML lists are accepted
+SectionLength = Annotated[Length, Field(le=MAX_LENGTH)]
 
 
 def _norm(v: tuple[float, float, float]) -> float:
-    return math.sqrt(sum(c * c for c in v))
+    return math.hypot(*v)
 
 
 class StartConfig(StrictModel):
@@ -52,13 +62,13 @@ class StartConfig(StrictModel):
 
 class StraightConfig(StrictModel):
     type: Literal["straight"]
-    length: Length  # m
+    length: SectionLength  # m
 
 
 class BendConfig(StrictModel):
     type: Literal["bend"]
     angle_deg: Annotated[Positive, Field(le=360.0)]  # turned angle
-    radius: Length  # m, centreline radius R
+    radius: Annotated[Length, Field(le=MAX_BEND_RADIUS)]  # m, centreline radius R
     plane_deg: Finite = 0.0  # turns toward cos(plane) n + sin(plane) b
 
 
@@ -84,9 +94,10 @@ class FrictionPatchConfig(StrictModel):
 
 class NetworkConfig(StrictModel):
     name: Annotated[str, Field(min_length=1)]
-    inner_radius: Length  # m, the pipe's inner radius = track contact radius r
+    # m, the pipe's inner radius = track contact radius r
+    inner_radius: Annotated[Length, Field(ge=MIN_RADIUS, le=MAX_RADIUS)]
     start: StartConfig = StartConfig()
-    sections: Annotated[list[SectionConfig], Field(min_length=1)]
+    sections: Annotated[list[SectionConfig], Field(min_length=1, max_length=MAX_SECTIONS)]
     friction_patches: list[FrictionPatchConfig] = Field(default_factory=list)
 
 
@@ -100,6 +111,11 @@ def network_problems(cfg: NetworkConfig) -> list[ConfigProblem]:
     """The checks a single field cannot make: bend radius > r, existing patch sections, no self-intersection."""
     problems: list[ConfigProblem] = []
     r = cfg.inner_radius
+    total = sum(sec.length if sec.type == "straight" else sec.radius * math.radians(sec.angle_deg)
+                for sec in cfg.sections)
+    if total > MAX_LENGTH:
+        problems.append(ConfigProblem(f"{ROOT_KEY}.sections",
+                                      f"the network is {total:.1f} m long, more than the {MAX_LENGTH:g} m allowed"))
     for i, sec in enumerate(cfg.sections):
         if sec.type == "bend" and not sec.radius > r:
             problems.append(ConfigProblem(

@@ -70,19 +70,27 @@ def profile_speed(profile: ConstantProfile | RampProfile | StepsProfile, t: floa
 
 
 class SimSettings(StrictModel):
-    mode: Literal["lockstep", "realtime"] = "lockstep"
-    physics_rate_hz: Positive = 240.0
-    control_rate_hz: Positive = 60.0
-    real_time_factor: Positive = 1.0
+    """Sim node parameters the scenario sets; one left out keeps the node's own default (mpc3_sim.sim_params)."""
+
+    mode: Literal["lockstep", "realtime"] | None = None
+    physics_rate_hz: Positive | None = None
+    control_rate_hz: Positive | None = None
+    real_time_factor: Positive | None = None
 
     @model_validator(mode="after")
     def _rates_divide(self) -> SimSettings:
+        if self.physics_rate_hz is None or self.control_rate_hz is None:
+            return self               # the node checks its own pair (sim_params.check_together)
         ratio = self.physics_rate_hz / self.control_rate_hz
         if ratio < 1.0 or abs(ratio - round(ratio)) > 1e-9:
             raise ValueError(
                 f"control_rate_hz {self.control_rate_hz} must divide physics_rate_hz {self.physics_rate_hz}"
             )
         return self
+
+    def node_parameters(self) -> dict[str, object]:
+        """The sim node parameters this scenario sets."""
+        return {k: v for k, v in self.model_dump().items() if v is not None}
 
 
 class StopConditions(StrictModel):
