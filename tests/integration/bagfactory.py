@@ -65,10 +65,12 @@ class SyntheticRun:
 def constant_speed_run(network: Any, mu: float, v: float, rate_hz: float = 20.0, robot_length: float = ROBOT_LENGTH,
                        track_factor: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
                        normal_force: float = 40.0, friction_force: tuple[float, float] = (0.0, 0.0),
-                       sliding: tuple[float, float] = (0.0, 0.0), t_before: float = 0.0) -> SyntheticRun:
+                       sliding: tuple[float, float] = (0.0, 0.0), t_before: float = 0.0,
+                       ground_speeds: Callable[[float], Any] | None = None) -> SyntheticRun:
     """The body centre moves at v from s = L_R/2 to length - L_R/2 at orientation mu; every track rolls.
 
-    Ground speeds are Kim's theoretical speeds; track speeds equal them times `track_factor(t, s) -> (N, 3)`
+    Ground speeds are `ground_speeds(s) -> 3 speeds` (default: the project's own theory, Kim's law); track speeds
+    equal them times `track_factor(t, s) -> (N, 3)`
     (default 1: pure rolling). Modules are compressed PRELOAD in straights and PRELOAD + BEND_EXTRA in bends.
     `t_before` s of standing still at the start (speed 0) are prepended.
     """
@@ -86,7 +88,8 @@ def constant_speed_run(network: Any, mu: float, v: float, rate_hz: float = 20.0,
     n = t.shape[0]
     moving = np.ones(n) if t_before <= 0.0 else (t >= round(t_before * rate_hz) / rate_hz).astype(float)
     section = np.array([network.section_index(float(x)) for x in s])
-    theory = np.array([theoretical_track_speeds(network, float(x), mu, v) for x in s]) * moving[:, None]
+    law = ground_speeds or (lambda x: theoretical_track_speeds(network, x, mu, v))
+    theory = np.array([law(float(x)) for x in s], dtype=float) * moving[:, None]
     factor = np.ones((n, 3)) if track_factor is None else np.asarray(track_factor(t, s), dtype=float)
     kinds = np.array([network.sections[i].kind for i in section])
     compression = np.full((n, 3), PRELOAD)

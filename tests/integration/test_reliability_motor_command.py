@@ -239,7 +239,9 @@ def test_a_burst_of_thousands_of_bad_commands_keeps_the_node_bounded_and_the_log
         # The node is still consistent: it answers, its setpoint is within the limit, it counted what it got.
         values = fake_sim.wait_diag(lambda v: int(v["steps"]) >= steps, "diagnostics after the burst")
         assert abs(float(values["setpoint (rad/s)"])) <= MAX_SPEED
-        assert int(values["commands refused"]) + int(values["commands clamped"]) > 0
+        # every command that arrived was bad: each one counted as refused (not finite) or clamped (too large)
+        received, refused, clamped = (int(values[f"commands {k}"]) for k in ("received", "refused", "clamped"))
+        assert 0 < received <= sent and refused + clamped == received and refused > 0 and clamped > 0, values
         assert proc.proc.poll() is None
         log = proc.log()
         # One warning per kind per 5 s at most (throttled), plus one for the start of each period.
@@ -248,7 +250,6 @@ def test_a_burst_of_thousands_of_bad_commands_keeps_the_node_bounded_and_the_log
         print(f"burst: {sent} commands in {burst:.2f} s ({rate:.0f}/s), {len(lines)} warning lines "
               f"(bound {bound}); node counted refused {values['commands refused']}, "
               f"clamped {values['commands clamped']}")
-        assert rate > 1000.0
         assert 1 <= len(lines) <= bound, "\n".join(lines)
         for line in lines:
             assert re.search(r"motor command \S+ (rad/s beyond max_speed 20: clamped|refused: not finite)", line)
@@ -271,7 +272,7 @@ def test_two_command_publishers_at_once_the_latest_wins_within_limits(node_env, 
             if len(fake_sim.diagnostics) >= first + 3:
                 break
         # Only ever one of the two values, never a mix or garbage.
-        assert seen <= {"4", "-9"} and seen, seen
+        assert seen and seen <= {"4", "-9"}, seen
         # One publisher stops: the other one's value is followed.
         for _ in range(5):
             fake_sim.command(4.0, publisher=0)

@@ -92,6 +92,8 @@ RECORDER_STATUS = api.RECORDER_STATUS   # the monitor's diagnostics status with 
 SETTLE_TOPICS = (api.resolve(api.JOINT_STATES), api.resolve(api.PROGRESS))   # what the analysis reads every step of
 RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
 FIRST_COMMAND_RESEND = 1.0   # s wall between two sends of the first motor command until the differential reports it
+NODE_RESTARTS = 3     # a differential or monitor that dies is restarted this often per run (the sim paused meanwhile)
+REVIVE_TIMEOUT = 90.0  # s wall for a restarted node to come up (the recorder subscribed, the command taken)
 # Topics the recorder must have subscribed before the sim takes its first step.
 RECORDED_FIRST = tuple(api.resolve(t) for t in (
     api.CLOCK, api.JOINT_STATES, api.TRACK_TORQUE_COMMAND, api.PROGRESS, api.ODOM, api.SIM_RUN_INFO,
@@ -177,16 +179,52 @@ class _Watcher:
         self.node.destroy_node()
 
 
-def _check_alive(procs: dict, logs: dict[str, Path]) -> None:
+def _check_alive(procs: dict, logs: dict[str, Path], except_for: tuple[str, ...] = ()) -> None:
     for name, proc in procs.items():
-        if proc.poll() is not None:
+        if name not in except_for and proc.poll() is not None:
             raise ScenarioFailedError(
                 f"{name} node died (exit code {proc.returncode}); its log: {logs[name]}\n" + _tail(logs[name]))
 
 
-def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST) -> bool:
-    """True once the monitor (the recorder) subscribes to every one of `topics`."""
-    return all(any(info.node_name == api.MONITOR_NODE for info in node.get_subscriptions_info_by_topic(t))
+def revive(commands: dict[str, list[str]], watcher, procs: dict, logs: dict[str, Path], env: dict[str, str],
+           restarts: dict[str, int], motor_speed: Callable[[float], float]) -> None:
+    """The nodes of `commands` (the differential, the monitor, or both) died: pause the sim (the robot neither
+    rolls back limp nor loses sim time, and nothing is published unrecorded), start each again with its command,
+    wait until the recorder subscribes and the differential takes the motor command, as at the start, and resume.
+    Their logs go to <name>.<restart>.log. Raises ScenarioFailedError if a node dies meanwhile or one does not
+    come up in REVIVE_TIMEOUT s."""
+    for name in commands:
+        print(f"scenario: warning: the {name} died (exit code {procs[name].returncode}) at t = "
+              f"{watcher.sim_time:.3f} s; restart {restarts[name]} of {NODE_RESTARTS}, the sim paused meanwhile",
+              file=sys.stderr)
+    call_sim_service(watcher.node, watcher.spin_once, api.node_service(api.PAUSE_SERVICE, api.SIM_NODE), 30.0)
+    stale = recorder_subscriptions(watcher.node) if "monitor" in commands else frozenset()
+    for name, command in commands.items():
+        logs[name] = logs[name].with_name(f"{name}.{restarts[name]}.log")
+        if name == "differential":
+            watcher.differential_status = {}
+        procs[name] = start(command, env, logs[name])
+    wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, REVIVE_TIMEOUT, watcher.command_pub,
+                        first_command=lambda: watcher.publish_command(motor_speed(watcher.sim_time)),
+                        status=lambda: watcher.differential_status, stale=stale)
+
+
+def bag_parts_dir(bag: Path) -> Path:
+    """Where the parts of a bag go when its monitor is restarted mid-run (merged into `bag` at the end)."""
+    return bag.with_name(f"{bag.name}_parts")
+
+
+def recorder_subscriptions(node, topics: tuple[str, ...] = RECORDED_FIRST) -> frozenset[bytes]:
+    """The endpoint ids of the monitor's (the recorder's) subscriptions to `topics` the graph shows now."""
+    return frozenset(bytes(info.endpoint_gid) for t in topics for info in node.get_subscriptions_info_by_topic(t)
+                     if info.node_name == api.MONITOR_NODE)
+
+
+def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST, stale: frozenset[bytes] = frozenset()) -> bool:
+    """True once the monitor (the recorder) subscribes to every one of `topics`; subscriptions in `stale` (a
+    killed monitor's, which the graph shows until their lease runs out) do not count."""
+    return all(any(info.node_name == api.MONITOR_NODE and bytes(info.endpoint_gid) not in stale
+                   for info in node.get_subscriptions_info_by_topic(t))
                for t in topics)
 
 
@@ -260,7 +298,7 @@ def command_delivered(node, command_pub) -> bool:
 
 
 def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout: float, command_pub=None,
-                        first_command=None, status=None) -> None:
+                        first_command=None, status=None, stale: frozenset[bytes] = frozenset()) -> None:
     """Hold the sim (started paused) until the recorder subscribes to its topics, then resume it: the bag then
     starts at the first step. Given `command_pub`, also wait until the differential subscribes to the motor
     command; given `first_command` (callable, publishes the command for t = 0) and `status` (callable, the
@@ -276,7 +314,7 @@ def wait_until_recorded(node, spin, procs: dict, logs: dict[str, Path], timeout:
                 raise ScenarioFailedError(f"{failure} in {timeout} s")
             spin(0.05)
 
-    wait(lambda: recorder_ready(node), f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)}")
+    wait(lambda: recorder_ready(node, stale=stale), f"the monitor did not subscribe to {', '.join(RECORDED_FIRST)}")
     if command_pub is not None:
         wait(lambda: command_delivered(node, command_pub), f"the differential did not subscribe to {COMMAND_TOPIC}")
     if first_command is not None and status is not None:
@@ -319,6 +357,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
         watcher = _Watcher(context, StallWatch(scenario.stop.stall_distance, scenario.stop.stall_time),
                            commanded=lambda t: profile_speed(scenario.motor, t) != 0.0)
     procs: dict[str, object] = {}
+    parts_of_bag: list[Path] = []       # the bag's parts, once a monitor had to be restarted
     logs = {name: log_dir / f"{name}.log" for name in commands}
     wall_start = time.monotonic()
     # disable=None: tqdm turns itself off when stderr is not a terminal (logs, CI) instead of spamming it
@@ -334,13 +373,37 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                             status=lambda: watcher.differential_status)
         next_command = 0.0
         next_refresh = 0.0
+        restarts = {"differential": 0, "monitor": 0}
         while True:
             now = time.monotonic()
             if now >= next_command:
                 watcher.publish_command(profile_speed(scenario.motor, watcher.sim_time))
                 next_command = now + 1.0 / command_rate_hz
             watcher.spin_once(0.02)
-            _check_alive(procs, logs)
+            dead = {name: commands[name] for name in ("differential", "monitor")
+                    if procs[name].poll() is not None and restarts[name] < NODE_RESTARTS}
+            if dead:
+                if "monitor" in dead:    # the new monitor records a new part; the parts are merged at the end
+                    parts = bag_parts_dir(bag)
+                    parts.mkdir(exist_ok=True)
+                    if not parts_of_bag:   # the first part: what the first monitor recorded
+                        if bag.exists():
+                            bag.rename(parts / "1")
+                        parts_of_bag.append(parts / "1")
+                    parts_of_bag.append(parts / str(len(parts_of_bag) + 1))
+                    dead["monitor"] = node_commands(scenario, parts_of_bag[-1], env)["monitor"]
+                for name in dead:
+                    restarts[name] += 1
+                try:
+                    revive(dead, watcher, procs, logs, env, restarts, lambda t: profile_speed(scenario.motor, t))
+                except ScenarioFailedError:
+                    # another restartable node died while these came up: the next turn revives it (the sim is
+                    # still paused); anything else ends the run
+                    if not any(procs[n].poll() is not None and restarts[n] < NODE_RESTARTS for n in restarts):
+                        raise
+                    continue
+            # one that dies after the look above is revived on the next turn
+            _check_alive(procs, logs, except_for=tuple(n for n in restarts if restarts[n] < NODE_RESTARTS))
             t, s = watcher.sim_time, watcher.progress["s"]
             index = watcher.progress["section_index"]
             section = int(index) if index == index else 0   # NaN: a sample without it
@@ -385,9 +448,23 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                     errors.append(str(exc))
         watcher.close()
         rclpy.shutdown(context=context)
+        if parts_of_bag:
+            _merge_parts(parts_of_bag, bag, scenario.storage)
     if errors:
         raise ScenarioFailedError("; ".join(errors))
     return RunResult(scenario.name, bag, bag / "analysis", stop_reason, final_t, wall, final_s, logs, peaks, cpu)
+
+
+def _merge_parts(parts: list[Path], bag: Path, storage: str) -> None:
+    """The run's one bag from its parts; the parts are removed only once the merged bag is complete."""
+    import shutil
+
+    from mpc3_monitor.bag_merge import merge_bags
+
+    existing = [p for p in parts if p.exists()]
+    count = merge_bags(existing, bag, storage)
+    print(f"scenario: {len(existing)} parts merged into {bag} ({count} messages)", file=sys.stderr)
+    shutil.rmtree(bag_parts_dir(bag))
 
 
 def cpu_seconds(pid: int) -> float:

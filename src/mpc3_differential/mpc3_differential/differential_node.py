@@ -71,6 +71,7 @@ class DifferentialNode(Node):
         self._steps = 0
         self._resets = 0
         self._missing = 0
+        self._received = 0
         self._refused = 0
         self._clamped = 0
         self._command = 0.0
@@ -192,6 +193,7 @@ class DifferentialNode(Node):
 
     def _on_command(self, msg: Float64) -> None:
         value = msg.data
+        self._received += 1
         if not math.isfinite(value):
             self._refused += 1
             self.get_logger().warning(f"motor command {value!r} refused: not finite; keeping {self._command:g} rad/s",
@@ -260,6 +262,7 @@ class DifferentialNode(Node):
             "steps": str(self._steps),
             "resets": str(self._resets),
             "joint states without tracks": str(self._missing),
+            "commands received": str(self._received),
             "commands refused": str(self._refused),
             "commands clamped": str(self._clamped),
         }
