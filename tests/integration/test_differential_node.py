@@ -285,3 +285,36 @@ def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp
         errors = [line for line in log.splitlines() if "ERROR" in line]
         assert len(errors) == 1 and needle in errors[0] and allowed in errors[0]
         assert "Traceback" not in log
+
+
+def test_a_non_finite_joint_state_gets_zero_torques_and_a_warning(node_env, tmp_path, harness):
+    """A NaN track velocity is answered with zero torques (the lockstep goes on), the next good one normally."""
+    with start(node_env, tmp_path) as proc:
+        harness.wait_connected()
+        harness.command(W_IN)
+        harness.n += 1                  # only the torque reply answers it (no motor state, no gear speeds)
+        stamp = round(harness.n * DT * 1e9)
+        bad = harness.joint_state((math.nan, 1.2566, 1.2566), stamp)
+        publish_until(lambda: harness.js_pub.publish(bad), lambda: stamp in harness.torques, 10.0, harness.spin,
+                      "the reply to the NaN joint state")
+        assert efforts(harness.torques[stamp]) == [0.0, 0.0, 0.0]
+        wait_for(lambda: "track velocities not finite" in proc.log(), 10.0, harness.spin, "the NaN warning")
+        reply, _ = harness.step((1.2566, 1.2566, 1.2566))     # still answering, with finite torques
+        assert all(math.isfinite(e) for e in efforts(reply)) and any(e != 0.0 for e in efforts(reply))
+        assert proc.proc.poll() is None
+        assert proc.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in proc.log()
+
+
+def test_a_progress_without_a_finite_s_is_ignored_by_predefined(node_env, tmp_path, harness):
+    from std_msgs.msg import Float64MultiArray
+
+    with start(node_env, tmp_path, drivetrain="predefined") as proc:
+        progress = harness.node.create_publisher(Float64MultiArray, "/mpc3/progress", 10)
+        wait_for(lambda: progress.get_subscription_count() >= 1, 30.0, harness.spin, "the progress subscription")
+        for data in ([math.nan, 1.0, 0.0, 0.0, 0.0], []):           # NaN s, and no fields at all
+            progress.publish(Float64MultiArray(data=data))
+        wait_for(lambda: "without a finite s" in proc.log(), 10.0, harness.spin, "the progress warning")
+        assert proc.proc.poll() is None
+        assert proc.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in proc.log()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import signal
 from pathlib import Path
 
@@ -11,12 +12,17 @@ from nodeproc import NodeProcess
 
 from conftest import wait_for
 from mpc3_bringup.service_call import call_service
+from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "sim.yaml"
 HORIZONTAL = "networks/elbow_horizontal.yaml"   # starts with a 0.6 m level straight
 TRACKS = ("track_a", "track_b", "track_c")
-STEP_NS = [(n * 10**9 * 2 + 240) // 480 for n in range(2000)]   # round(n / 240 s) in ns
+# the shipped rates: a control step every PHYSICS / CONTROL physics steps, stamped round(8 n / 240 s) in ns
+PHYSICS, CONTROL, STATE = (SIM_SPECS[k].default for k in ("physics_rate_hz", "control_rate_hz",
+                                                           "state_publish_rate_hz"))
+SUBSTEPS = round(PHYSICS / CONTROL)
+STEP_NS = [(2 * SUBSTEPS * n * 10**9 + round(PHYSICS)) // (2 * round(PHYSICS)) for n in range(2000)]
 
 pytestmark = pytest.mark.ros
 
@@ -130,8 +136,8 @@ def joint(msg, name: str, field: str) -> float:
 
 
 def start_sim(node_env, tmp_path, **parameters) -> NodeProcess:
-    """The sim with the shipped params file, at the rates these tests count with (control 240 Hz, state 60 Hz)."""
-    params = {"network_config": HORIZONTAL, "control_rate_hz": 240.0, "state_publish_rate_hz": 60.0, **parameters}
+    """The sim with the shipped params file (its rates: control 30 Hz, state 30 Hz), on a level start."""
+    params = {"network_config": HORIZONTAL, **parameters}
     return NodeProcess("mpc3_sim", "sim_node", node_env, tmp_path, params_files=[PARAMS], parameters=params)
 
 
@@ -144,33 +150,34 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
             diag = r.last_diagnostics()
             assert diag["state"] == "waiting for a torque publisher" and diag["steps"] == "0"
             r.arm()
-            r.wait(lambda: len(r.joints) >= 300, what="300 joint states")
+            r.wait(lambda: len(r.joints) >= 100, what="100 joint states")
             r.wait(lambda: r.topics["/robot_description"] and r.topics["/mpc3/pipe_markers"], what="latched")
             assert "<robot" in r.topics["/robot_description"][0].data
             wall, centre = r.topics["/mpc3/pipe_markers"][0].markers
             assert len(wall.points) % 3 == 0 and len(wall.points) > 1000 and len(centre.points) > 100
-            # stamps: joint states are exactly n / 240 s, consecutive, and /clock carries the same values
+            # stamps: joint states are exactly one control step apart, consecutive, and /clock carries the same
             js = [stamp_ns(m.header.stamp) for m in r.joints]
             start = STEP_NS.index(js[0])
-            assert js[:250] == STEP_NS[start:start + 250]
+            assert js[:90] == STEP_NS[start:start + 90]
             clocks = {stamp_ns(m.clock) for m in r.topics["/clock"]}
-            assert set(js[:250]) <= clocks
+            assert set(js[:90]) <= clocks
             names = list(r.joints[0].name)
             assert names[:3] == list(TRACKS) and {"module_a_slide", "module_c_tilt", "track_b_roller_0"} <= set(names)
             assert len(r.joints[0].position) == len(r.joints[0].velocity) == len(r.joints[0].effort) == len(names)
-            # rates per sim second [t0, t0 + 1): 60 Hz state topics, 10 Hz markers
+            # rates per sim second [t0, t0 + 1): the state topics at the state rate, 10 Hz markers, /clock at the
+            # control rate
             t0 = js[0]
             r.wait(lambda: stamp_ns(r.joints[-1].header.stamp) > t0 + 10**9 + 10**8, what="1.1 s of sim")
 
             def count(topic, key=lambda m: m.header.stamp):
                 return sum(t0 <= stamp_ns(key(m)) < t0 + 10**9 for m in r.topics[topic])
 
-            assert count("/odom") == pytest.approx(60, abs=1)
-            assert count("/mpc3/track_a/contact") == pytest.approx(60, abs=1)
-            assert count("/mpc3/track_b/contact_velocity") == pytest.approx(60, abs=1)
+            assert count("/odom") == pytest.approx(STATE, abs=1)
+            assert count("/mpc3/track_a/contact") == pytest.approx(STATE, abs=1)
+            assert count("/mpc3/track_b/contact_velocity") == pytest.approx(STATE, abs=1)
             assert count("/mpc3/robot_markers", key=lambda m: m.markers[0].header.stamp) == pytest.approx(10, abs=1)
-            assert count("/clock", key=lambda m: m.clock) == pytest.approx(240, abs=1)
-            assert len(r.topics["/mpc3/progress"]) >= 60 and len(r.topics["/mpc3/progress"][-1].data) == 5
+            assert count("/clock", key=lambda m: m.clock) == pytest.approx(CONTROL, abs=1)
+            assert len(r.topics["/mpc3/progress"]) >= STATE and len(r.topics["/mpc3/progress"][-1].data) == 5
             # its last element is the step's sim time: the progress of the step /odom was published for
             odom_stamps = {stamp_ns(m.header.stamp) for m in r.topics["/odom"]}
             progress_stamps = [round(m.data[4] * 1e9) for m in r.topics["/mpc3/progress"]]
@@ -199,16 +206,17 @@ def _run(node_env, tmp_path, rclpy_context, law, steps: int, **parameters):
 
 def test_torque_on_track_a_turns_track_a_only(node_env, tmp_path, rclpy_context):
     # Level straight: track A spins up at once; B and C only roll along once the body gets going, so compare
-    # after 10 steps (42 ms), when the body has barely moved.
-    joints, _ = _run(node_env, tmp_path, rclpy_context, lambda n: (2.0, 0.0, 0.0), 60)
-    va, vb, vc = (joint(joints[10], t, "velocity") for t in TRACKS)
+    # after EARLY control steps, when the body has barely moved.
+    early = 1
+    joints, _ = _run(node_env, tmp_path, rclpy_context, lambda n: (2.0, 0.0, 0.0), 20)
+    va, vb, vc = (joint(joints[early], t, "velocity") for t in TRACKS)
+    first = [round(joint(m, "track_a", "velocity"), 3) for m in joints[:3]]
+    print(f"track speeds at step {early}: {va:.3f} {vb:.3f} {vc:.3f}; track A over the first steps {first}")
     assert va > 5.0 and abs(vb) < va / 3 and abs(vc) < va / 3, (va, vb, vc)
-    first = [joint(m, "track_a", "velocity") for m in joints[:11]]
     # A keeps accelerating. 2 N m spins it in place, and a spinning track's drive joint jumps by 20-35 rad/s for a
-    # single step now and then (with either model of the grip across, docs/model.md): judged on the median
-    steps = np.diff(first[1:])
-    assert np.median(steps) > 0.0 and first[10] > first[1], [round(x, 3) for x in first]
-    assert [joint(joints[10], t, "effort") for t in TRACKS] == [2.0, 0.0, 0.0]
+    # single physics step now and then (with either model of the grip across, docs/model.md)
+    assert first[2] > first[1] > first[0], first
+    assert [joint(joints[early], t, "effort") for t in TRACKS] == [2.0, 0.0, 0.0]
 
 
 def test_torques_are_clamped(node_env, tmp_path, rclpy_context):
@@ -244,6 +252,26 @@ def test_limp_on_timeout_keeps_stepping(node_env, tmp_path, rclpy_context):
             r.close()
         assert sim.stop(signal.SIGTERM) == 0
         assert "stepping limp" in sim.log()
+
+
+def test_a_nan_torque_reply_is_refused_and_that_step_runs_limp(node_env, tmp_path, rclpy_context):
+    """A reply with a NaN effort (over DDS, in lockstep) is counted, warned about and stepped limp; the next
+    replies drive again."""
+    nan_reply = 20
+    with start_sim(node_env, tmp_path, torque_timeout=5.0) as sim:
+        r = Replier(rclpy_context, law=lambda n: (math.nan, 1.0, 1.0) if n == nan_reply else (1.0, 1.0, 1.0))
+        try:
+            r.wait(lambda: len(r.joints) >= nan_reply + 10, what="the steps after the NaN reply")
+            applied = [[joint(m, t, "effort") for t in TRACKS] for m in r.joints]
+            # joint_states carry the torque applied in the step that led to them: the NaN step's is all zero
+            limp = [i for i, e in enumerate(applied) if e == [0.0, 0.0, 0.0]]
+            assert nan_reply + 1 in limp and applied[nan_reply + 2] == [1.0, 1.0, 1.0], applied[nan_reply - 2:]
+            r.wait(lambda: r.topics["/diagnostics"] and int(r.last_diagnostics()["refused_commands"]) == 1,
+                   what="the refusal counted on /diagnostics")
+        finally:
+            r.close()
+        assert sim.stop(signal.SIGTERM) == 0
+        assert "torque command refused" in sim.log() and "Traceback" not in sim.log()
 
 
 def test_a_lost_first_reply_is_recovered_by_resending_the_first_state(node_env, tmp_path, rclpy_context):
@@ -337,16 +365,17 @@ def test_bad_parameter_exits_2_with_the_range(node_env, tmp_path):
 
 def test_realtime_mode_applies_latest_torques(node_env, tmp_path, rclpy_context):
     with start_sim(node_env, tmp_path, mode="realtime", real_time_factor=4.0) as sim:
-        r = Replier(rclpy_context, law=lambda n: (0.5, 0.25, 0.0))
+        # equal and opposite on A and B: the robot does not travel, so it is still in the pipe when judged
+        r = Replier(rclpy_context, law=lambda n: (0.5, -0.5, 0.0))
         try:
             # the first steps go limp until the sim has discovered the replier: wait for applied torques
             def applied() -> bool:
-                return bool(r.joints) and [joint(r.joints[-1], t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0]
+                return bool(r.joints) and [joint(r.joints[-1], t, "effort") for t in TRACKS] == [0.5, -0.5, 0.0]
 
             r.wait(lambda: len(r.joints) >= 120 and applied(), what="120 joint states, the last with the torques")
             n = len(r.joints)
             r.wait(lambda: len(r.joints) >= n + 30, what="30 more joint states")
-            assert all([joint(m, t, "effort") for t in TRACKS] == [0.5, 0.25, 0.0] for m in r.joints[n:n + 30])
+            assert all([joint(m, t, "effort") for t in TRACKS] == [0.5, -0.5, 0.0] for m in r.joints[n:n + 30])
             r.wait(lambda: r.topics["/diagnostics"] and r.last_diagnostics()["steps"] != "0", what="diagnostics")
             assert r.last_diagnostics()["mode"] == "realtime"
         finally:

@@ -125,6 +125,7 @@ class SimNode(Node):
         self.joints_published_at = 0.0
         self.latest = LatestTorques()
         self.pacer = RealtimePacer(self.params.real_time_factor)
+        self.held_pacer = RealtimePacer(1.0)     # lockstep, body held at the exit (at_end hold): real time
         self.meter = FactorMeter()
         self.achieved_factor = 0.0
         self.state_tick = Decimator(self.params.state_publish_rate_hz, self.params.physics_rate_hz)
@@ -352,6 +353,7 @@ class SimNode(Node):
                                f"(s = {progress.s:.4f} m); at_end {at_end}: {then}")
         if at_end == "hold":
             self.world.hold_body()
+            self.held_pacer.set_factor(1.0)     # anchored at the first held step
         elif at_end == "pause":
             self.paused = True
             self.stepping.pause()
@@ -408,6 +410,17 @@ class SimNode(Node):
             self.round_trips.record(time.monotonic() - self.joints_published_at)
         self._step(self.inbox.torques)
         self.inbox.clear()
+        if self.world.body_held:
+            self._hold_pace(epoch)
+
+    def _hold_pace(self, epoch: int) -> None:
+        """Held at the exit nothing is left to compute fast: the clock goes on at real time (saving the CPU and
+        the bag that a lockstep sim running as fast as it can would spend on a robot standing still)."""
+        due = self.held_pacer.deadline(self._sim_time())
+        while time.monotonic() < due:
+            self._spin(due - time.monotonic())
+            if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
+                return
 
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:

@@ -57,8 +57,8 @@ SPECS: tuple[ParamSpec, ...] = (
               dynamic=True, unit="N m"),
     ParamSpec("at_end", "hold",
               "What happens once the body has left the far end: hold (the body is held at the exit, the clock runs "
-              "on, the tracks are free and unpowered), pause (the clock stops, as ~/pause), continue (nothing: "
-              "the robot rolls or falls on), shutdown (the node exits 0).", choices=AT_END),
+              "on at real time, the tracks are free and unpowered), pause (the clock stops, as ~/pause), "
+              "continue (nothing: the robot rolls or falls on), shutdown (the node exits 0).", choices=AT_END),
     ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
 )
 SPEC_BY_NAME: dict[str, ParamSpec] = by_name(SPECS)
