@@ -172,8 +172,12 @@ def test_ood3_torques_are_equal_and_k_tau_u_over_3j_under_any_track_speeds(node_
         assert speed["output_o1"] == pytest.approx(1.2566)
         # One reply per joint state, each with its stamp (a resent state may be answered once more, never more).
         wait_for(lambda: set(harness.replies) >= set(harness.sent), 5.0, harness.spin, "all replies")
-        harness.spin(0.2)
-        replies = Counter(harness.replies)
+        # One more state as a marker: replies come in order on one topic, so any late extra reply to an earlier
+        # state has arrived once the marker's has (no guessed wait).
+        sent = Counter(harness.sent)
+        marker, _ = harness.step((1.2566, 1.2566, 1.2566))
+        replies = Counter(s for s in harness.replies if s != harness.key(marker))
+        harness.sent = sent
         assert set(replies) == set(harness.sent)
         assert all(replies[stamp] <= harness.sent[stamp] for stamp in replies), replies - harness.sent
         assert proc.stop(signal.SIGTERM) == 0
@@ -226,8 +230,7 @@ def test_bad_commands_and_joint_states_are_refused_and_the_node_keeps_running(no
         # A joint state without the drive joints gets no reply; the next good one does.
         stamp_bad = round(9000 * DT * 1e9)
         harness.js_pub.publish(harness.joint_state((0, 0, 0), stamp_bad, names=OTHER_JOINTS))
-        harness.step(speeds)
-        harness.spin(0.2)
+        harness.step(speeds)            # replies come in order: one to the bad state would have come before this
         assert stamp_bad not in harness.torques
         wait_for(lambda: "without velocities" in proc.log(), 10.0, harness.spin, "the missing-track warning")
         # A stamp that goes backwards is a sim reset: the drivetrain starts again from rest.
