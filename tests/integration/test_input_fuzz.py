@@ -24,6 +24,7 @@ from mpc3_common.config import ConfigError, config_dir, load_network, load_robot
 from mpc3_common.config.fit import check_robot_fits
 from mpc3_common.geometry import PipeNetwork
 from mpc3_monitor import analyze, repair
+from mpc3_monitor.recorder import SIDECAR_NAME
 
 CONFIG = config_dir()
 SHIPPED = {
@@ -222,7 +223,7 @@ def _break_bag(bag: Path, breakage: str, rnd) -> None:
         storage.unlink()
     elif breakage == "sidecar_garbage":
         (bag / "metadata.yaml").unlink()
-        (bag / "mpc3_recording.json").write_bytes(rnd.randbytes(200))
+        (bag / SIDECAR_NAME).write_bytes(rnd.randbytes(200))
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
@@ -231,9 +232,6 @@ def _break_bag(bag: Path, breakage: str, rnd) -> None:
 def test_analyze_and_repair_refuse_a_broken_bag_in_one_line(storage, breakage, seed, tmp_path):
     import random
 
-    from mpc3_monitor.recorder import SIDECAR_NAME
-
-    assert SIDECAR_NAME == "mpc3_recording.json"
     network_file = CONFIG / "networks" / "straight.yaml"
     network = PipeNetwork.from_config(load_network(network_file))
     run = bf.constant_speed_run(network, 0.0, 0.05, rate_hz=5.0)

@@ -52,10 +52,11 @@ class Killer:
     schedule to the runner's node process of that name once /clock has passed its time."""
 
     def __init__(self, context, schedule: list[tuple[float, str, int]]):
+        import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
 
-        self.node = __import__("rclpy").create_node("fault_injector", context=context)
+        self.node = rclpy.create_node("fault_injector", context=context)
         self.clock_ns = -1
         self.node.create_subscription(Clock, api.CLOCK, self._on_clock, 10)
         self.executor = SingleThreadedExecutor(context=context)
@@ -103,7 +104,7 @@ def control_steps(bag) -> list[int]:
 
 def assert_no_step_missing(steps: list[int]) -> None:
     assert steps and steps[0] == 0, "the bag does not start at the first control step"
-    missing = sorted(set(range(steps[-1] + 1)) - set(steps))
+    missing = missing_steps(steps)
     assert not missing, f"control steps missing from the bag: {missing[:10]} ({len(missing)})"
 
 

@@ -17,7 +17,7 @@ from typing import NoReturn
 from .config.errors import ConfigError
 
 EXIT_OK = 0
-EXIT_FAILED = 1       # the tool ran and the thing it ran did not succeed (a failed scenario, an unrepaired bag)
+EXIT_FAILED = 1       # the tool ran and the thing it ran did not succeed (a failed or stalled scenario, a sweep run)
 EXIT_USAGE = 2        # bad input: the message says which and why
 EXIT_BUG = 70         # sysexits EX_SOFTWARE: an internal error, reported with its traceback
 EXIT_INTERRUPTED = 130

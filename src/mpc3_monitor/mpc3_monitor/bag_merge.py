@@ -14,7 +14,7 @@ from .repair import bag_is_readable, repair_bag
 
 
 class MergeError(RuntimeError):
-    """A part that cannot be read even after repair, or an output that exists already."""
+    """No parts to merge, or an output that exists already (a part that cannot be repaired raises RepairError)."""
 
 
 def merge_bags(parts: Sequence[str | os.PathLike[str]], out: str | os.PathLike[str], storage: str = "mcap") -> int:
