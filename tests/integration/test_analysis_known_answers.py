@@ -11,46 +11,16 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
-import yaml
+from kim_by_hand import PAPER_FILE, ground_law, kim, sections_by_hand
 
-from mpc3_common.config import config_dir, load_network
+from mpc3_common.config import load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_monitor import analyze
 
 V = 0.05024                        # m/s, the paper's mean speed
-PAPER_FILE = config_dir() / "networks" / "paper.yaml"
 # The paper's bend speeds (mm/s) at v = 50.24 mm/s, R = 418.8 mm, r = 137.9 mm: A, B, C
 PAPER_NUMBERS = {0: (33.70, 58.51, 58.51), 30: (35.91, 64.57, 50.24), 60: (41.96, 66.78, 41.96)}
 SLIP_FACTOR = 1.03                 # track B turns 3 % faster than it rolls over the wall, in the bends only
-
-
-def sections_by_hand() -> list[tuple[float, float, dict]]:
-    """(s_start, s_end, section) of the paper network's file, the arc lengths summed here."""
-    doc = yaml.safe_load(PAPER_FILE.read_text())["network"]
-    out, s = [], 0.0
-    for sec in doc["sections"]:
-        length = sec["length"] if sec["type"] == "straight" else sec["radius"] * math.radians(sec["angle_deg"])
-        out.append((s, s + length, sec))
-        s += length
-    return out
-
-
-def kim(v: float, big_r: float, r: float, mu_deg: float, plane_deg: float) -> np.ndarray:
-    """Kim et al.: track i at angle mu + 120 i deg from n runs on the circle of radius R - r cos(angle - plane)."""
-    angles = np.radians(mu_deg + np.array([0.0, 120.0, 240.0]) - plane_deg)
-    return v * (big_r - r * np.cos(angles)) / big_r
-
-
-def ground_law(mu_deg: float):
-    r = yaml.safe_load(PAPER_FILE.read_text())["network"]["inner_radius"]
-    sections = sections_by_hand()
-
-    def speeds(s: float) -> np.ndarray:
-        for start, end, sec in sections:
-            if start <= s < end and sec["type"] == "bend":
-                return kim(V, sec["radius"], r, mu_deg, sec.get("plane_deg", 0.0))
-        return np.full(3, V)
-    return speeds
 
 
 @pytest.mark.parametrize("mu_deg", sorted(PAPER_NUMBERS))
@@ -78,14 +48,14 @@ def test_analyze_finds_the_ape_and_slip_that_were_put_in(tmp_path, mu_deg):
         return out
 
     run = bf.constant_speed_run(network, math.radians(mu_deg), V, rate_hz=10.0, track_factor=factor,
-                                ground_speeds=ground_law(mu_deg))
+                                ground_speeds=ground_law(mu_deg, V))
     bag = bf.write_bag(tmp_path / "bag", run, bf.run_custom_data(PAPER_FILE, mu_deg))
     # --speed: Kim's v is the commanded speed (by default the analysis takes the tracks' measured mean)
     assert analyze.main([str(bag), "--no-figures", "--quiet", "--speed", str(V)]) == 0
     rows = {(r["section"], r["track"]): r for r in _rows(bag / "analysis" / "sections.csv")}
     expected_slip = (SLIP_FACTOR - 1.0) / SLIP_FACTOR          # (track - ground) / track
     for label, (start, end, sec) in zip(("0", "1", "2", "3"), sections_by_hand(), strict=False):
-        theory = ground_law(mu_deg)((start + end) / 2.0)
+        theory = ground_law(mu_deg, V)((start + end) / 2.0)
         for i, track in enumerate(("track_a", "track_b", "track_c")):
             row = next(r for (section, t), r in rows.items() if section.split()[0] == label and t == track)
             slipping = sec["type"] == "bend" and i == 1

@@ -207,8 +207,13 @@ def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
         # rolling in the elbow at Kim's speeds: slip 0, theory = measured, all OK
         for _ in range(30):
             peers.step()
-        wait_for(lambda: len(peers.tracks) > 0 and abs(peers.last_metric(0, "ground_speed") - ELBOW[0]) < 1e-12,
-                 20, peers.spin, "rolling metrics")
+        # the first rows may precede some track's first contact message: wait for a row with every track's inputs
+        def rolling_inputs_seen() -> bool:
+            return bool(peers.tracks) and all(abs(peers.last_metric(i, "ground_speed") - ELBOW[i]) < 1e-12
+                                              and abs(peers.last_metric(i, "track_speed") - ELBOW[i]) < 1e-12
+                                              and peers.last_metric(i, "normal_force") == 40.0 for i in range(3))
+
+        wait_for(rolling_inputs_seen, 20, peers.spin, "rolling metrics of all three tracks")
         for i in range(3):
             assert peers.last_metric(i, "slip_ratio") == pytest.approx(0.0, abs=1e-9)
             assert peers.last_metric(i, "state") == 1.0  # ContactState.ROLL

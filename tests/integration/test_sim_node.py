@@ -364,7 +364,9 @@ def test_bad_parameter_exits_2_with_the_range(node_env, tmp_path):
 
 
 def test_realtime_mode_applies_latest_torques(node_env, tmp_path, rclpy_context):
-    with start_sim(node_env, tmp_path, mode="realtime", real_time_factor=4.0) as sim:
+    # A loaded machine can delay the replier past the shipped 0.25 s hold, and realtime then rightly steps limp;
+    # a long hold keeps this test about which torques are applied, not about that timeout.
+    with start_sim(node_env, tmp_path, mode="realtime", real_time_factor=4.0, torque_timeout=10.0) as sim:
         # equal and opposite on A and B: the robot does not travel, so it is still in the pipe when judged
         r = Replier(rclpy_context, law=lambda n: (0.5, -0.5, 0.0))
         try:

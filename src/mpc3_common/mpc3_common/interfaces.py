@@ -135,6 +135,7 @@ MONITOR_STATUS_PREFIX = "mpc3_monitor: "
 RECORDER_STATUS = MONITOR_STATUS_PREFIX + "recorder"
 KEY_COMMAND_AGE = "command age (s)"          # differential: "never" until the first motor command arrives
 COMMAND_AGE_NEVER = "never"
+KEY_LIMP_STEPS = "limp_steps"              # sim: control steps run with zero torque (no live reply)
 
 
 def recorder_count_key(topic: str) -> str:

@@ -78,7 +78,6 @@ def test_equal_loads_give_12_rpm_at_120_rpm():
     assert train.input_speed(w_o) == pytest.approx(120 * RPM)       # eq. (3) both ways
     w = train.gear_speeds(w_o)
     assert np.allclose(w[[train.index[g] for g in OUTPUTS]], 12 * RPM)
-    assert pytest.approx(0.05027, abs=1e-5) == 12 * RPM * 0.040       # track speed on 80 mm sprockets
 
 
 @given(speeds3, accels3, torque, st.floats(-3, 3))

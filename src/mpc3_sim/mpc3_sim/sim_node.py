@@ -467,7 +467,7 @@ class SimNode(Node):
             "real_time_factor_target": self.params.real_time_factor if self.params.mode == "realtime" else "none",
             "real_time_factor_achieved": self.achieved_factor, "steps": self.count.steps,
             "physics_steps": self.world.step_count, "torque_timeouts": self.count.timeouts,
-            "limp_steps": self.count.limp_steps, "refused_commands": self.count.refused,
+            api.KEY_LIMP_STEPS: self.count.limp_steps, "refused_commands": self.count.refused,
             "first_state_resends": self.count.first_state_resends,
             "stale_replies": self.inbox.stale, "torques_live": self.live, "finished": self.finished,
             "at_end": self.params.at_end,

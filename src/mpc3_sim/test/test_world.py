@@ -104,13 +104,14 @@ def test_vertical_climb_track_speeds_and_traction(paper):
     with SimWorld(ROBOT, paper, 0.0) as w:
         servo = MeanAngleServo()
         servo.drive(w, 2.0)
-        speeds, ground, slip = [], [], []
+        speeds, ground, slip, carried = [], [], [], []
 
         def sample(world):
             speeds.append(world.joint_state().velocity[:3] * 0.04)
             contacts = world.contacts()
             ground.append([c.ground_speed for c in contacts])
             slip.append([c.slip_velocity_along for c in contacts])
+            carried.append(sum(c.friction_along for c in contacts))
 
         servo.drive(w, 2.0, each=sample)
         mean = np.mean(speeds, axis=0)
@@ -125,13 +126,14 @@ def test_vertical_climb_track_speeds_and_traction(paper):
         assert pr.offset < 1e-3
         contacts = w.contacts()
         assert all(c.in_contact for c in contacts)
-        # the wall's friction carries the weight; the springs set the normal force (F0 + k x)
-        assert sum(c.friction_along for c in contacts) == pytest.approx(ROBOT.mass * 9.81, rel=0.1)
+        # at constant speed the wall's friction carries the weight (a single step's sum is +-4 % noisy: its mean);
+        # the springs set the normal force (F0 + k x)
+        assert np.mean(carried) == pytest.approx(ROBOT.mass * 9.81, rel=0.01)
         s = ROBOT.module.spring
         js = w.joint_state()
         for i, c in enumerate(contacts):
             q = js.position[w.joint_names.index(f"module_{'abc'[i]}_slide")]
-            assert c.normal_force == pytest.approx(s.pretension + s.stiffness * q, rel=0.1)
+            assert c.normal_force == pytest.approx(s.pretension + s.stiffness * q, rel=0.01)
             assert np.allclose(c.frame.T @ c.frame, np.eye(3), atol=1e-9)
             # z of the contact frame points from the wall toward the axis
             f = paper.frame_at(pr.s)
@@ -155,7 +157,7 @@ def test_rollers_stay_geared_through_their_casters_and_the_belt_couples_the_yaws
         js = w.joint_state()
         for x in "abc":
             drive = names.index(f"track_{x}")
-            assert mean[drive] == pytest.approx(TRACK_RATE, rel=0.2)
+            assert mean[drive] == pytest.approx(TRACK_RATE, rel=0.01)
             for k in geared_rollers(ROBOT):      # the middle roller turns on the drive joint itself
                 roller = names.index(f"track_{x}_roller_{k}")
                 assert mean[roller] == pytest.approx(mean[drive], rel=5e-3)   # as without casters
