@@ -245,9 +245,9 @@ def test_limp_on_timeout_keeps_stepping(node_env, tmp_path, rclpy_context):
             r.wait(lambda: len(r.joints) >= 100, what="100 joint states (50 answered, then limp)")
             efforts = [joint(r.joints[-1], t, "effort") for t in TRACKS]
             assert efforts == [0.0, 0.0, 0.0]
-            r.wait(lambda: r.topics["/diagnostics"] and int(r.last_diagnostics()["torque_timeouts"]) >= 20,
-                   what="timeouts reported on /diagnostics")
-            assert r.last_diagnostics()["torques_live"] == "false"
+            # (on a loaded machine some of the first 50 replies may miss 20 ms too: a report from then says live)
+            r.wait(lambda: r.topics["/diagnostics"] and int(r.last_diagnostics()["torque_timeouts"]) >= 20
+                   and r.last_diagnostics()["torques_live"] == "false", what="timeouts reported, torques not live")
         finally:
             r.close()
         assert sim.stop(signal.SIGTERM) == 0
