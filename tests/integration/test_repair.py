@@ -127,3 +127,19 @@ def test_cli_reports_and_fails_cleanly(tmp_path, capsys):
     assert "repaired (mcap), 41 messages in 2 topics" in out
     assert repair_main([str(tmp_path / "missing")]) == 2                 # bad input: one line, exit 2
     assert "not a bag directory" in capsys.readouterr().err
+
+
+def test_a_file_cut_anywhere_repairs_to_a_prefix_of_what_was_flushed(tmp_path):
+    """Wherever a kill tears the file, the repaired bag holds the messages before the tear, each one whole."""
+    bag, _ = killed_bag(tmp_path, "mcap", batches=3, unflushed=0)
+    data = (bag / "bag.mcap").read_bytes()
+    kept = []
+    for k, cut in enumerate(range(8, len(data), 97)):
+        copy = tmp_path / f"cut{k}"
+        copy.mkdir()
+        (copy / "bag.mcap").write_bytes(data[:cut])
+        repair_bag(copy)
+        values = x_values(copy)
+        assert values == [float(i) for i in range(len(values))]
+        kept.append(len(values))
+    assert kept == sorted(kept) and kept[-1] >= 80

@@ -1,46 +1,29 @@
 """Read what is intact in an MCAP file that was never finished (no summary, no footer, maybe a torn record).
 
-The file is read record by record from the start; the scan stops at the first record that is cut short or
-fails its CRC. Chunks are decoded (none, lz4 or zstd) and their schemas, channels and messages kept.
+The `mcap` library's StreamReader reads the file record by record from the start, chunks decoded and their CRCs
+checked; it raises at the first record that is cut short or damaged, and everything read before that is kept.
+(The library's indexed reader needs the summary that an unfinished file lacks.) A kill tears the file's end: a
+record whose declared length runs past the end of the file is refused whole, chunk and all. rosbags writes its
+chunks without CRCs, so a chunk damaged in place (not torn) cannot be told from a good one.
 """
 
 from __future__ import annotations
 
 import struct
-import sys
-from binascii import crc32
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.records import Channel, Footer, Header, Message, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
+
 MAGIC = b"\x89MCAP0\r\n"
-OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+# Reading stops at the first of these: the file ends inside a record (EndOfFile, or struct.error where a field
+# is cut), a chunk fails its CRC, a record's fields do not decode, or a record is longer than the file holds.
+_DAMAGE = (EndOfFile, CRCValidationError, McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError,
+           IndexError, OverflowError)
 
-
-@dataclass(frozen=True)
-class Schema:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
-@dataclass(frozen=True)
-class Channel:
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-    metadata: dict[str, str]
-
-
-@dataclass(frozen=True)
-class Message:
-    channel_id: int
-    sequence: int
-    log_time: int
-    publish_time: int
-    data: bytes
+__all__ = ["Channel", "Message", "NotMcapError", "ScanResult", "Schema", "scan_mcap"]
 
 
 @dataclass
@@ -55,133 +38,45 @@ class ScanResult:
     stop_reason: str = ""
 
 
-class _Cursor:
-    def __init__(self, data: bytes | memoryview, pos: int = 0):
-        self.data = memoryview(data)
-        self.pos = pos
-
-    def take(self, n: int) -> memoryview:
-        if self.pos + n > len(self.data):
-            raise EOFError
-        out = self.data[self.pos:self.pos + n]
-        self.pos += n
-        return out
-
-    def u16(self) -> int:
-        return struct.unpack("<H", self.take(2))[0]
-
-    def u32(self) -> int:
-        return struct.unpack("<I", self.take(4))[0]
-
-    def u64(self) -> int:
-        return struct.unpack("<Q", self.take(8))[0]
-
-    def string(self) -> str:
-        return bytes(self.take(self.u32())).decode()
-
-    def bytes_(self) -> bytes:
-        return bytes(self.take(self.u32()))
-
-    def at_end(self) -> bool:
-        return self.pos >= len(self.data)
-
-
-def _records(cur: _Cursor) -> Iterator[tuple[int, memoryview, int]]:
-    """(opcode, body, end offset) of each complete record; stops at the first one cut short."""
-    while not cur.at_end():
-        start = cur.pos
-        try:
-            op = cur.take(1)[0]
-            body = cur.take(cur.u64())
-        except EOFError:
-            cur.pos = start
-            return
-        yield op, body, cur.pos
-
-
-def _decompress(data: bytes, compression: str, size: int) -> bytes:
-    if compression == "":
-        return data
-    if compression == "zstd":
-        if sys.version_info >= (3, 14):
-            from compression import zstd
-        else:
-            from backports import zstd
-        return zstd.decompress(data)
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.decompress(data)
-    raise ValueError(f"unsupported chunk compression {compression!r}")
-
-
-def _handle(op: int, body: memoryview, result: ScanResult) -> None:
-    rec = _Cursor(body)
-    if op == OP_SCHEMA:
-        sid = rec.u16()
-        result.schemas[sid] = Schema(sid, rec.string(), rec.string(), rec.bytes_())
-    elif op == OP_CHANNEL:
-        cid, sid, topic, enc = rec.u16(), rec.u16(), rec.string(), rec.string()
-        meta_len = rec.u32()
-        meta = _Cursor(rec.take(meta_len))
-        metadata: dict[str, str] = {}
-        while not meta.at_end():
-            key = meta.string()
-            metadata[key] = meta.string()
-        result.channels[cid] = Channel(cid, sid, topic, enc, metadata)
-    elif op == OP_MESSAGE:
-        cid, seq, log_time, pub_time = rec.u16(), rec.u32(), rec.u64(), rec.u64()
-        result.messages.append(Message(cid, seq, log_time, pub_time, bytes(body[rec.pos:])))
-
-
-def _chunk_records(body: memoryview) -> list[tuple[int, memoryview]]:
-    rec = _Cursor(body)
-    rec.u64(), rec.u64()  # message start / end time
-    size, crc = rec.u64(), rec.u32()
-    compression = rec.string()
-    payload = bytes(rec.take(rec.u64()))
-    raw = _decompress(payload, compression, size)
-    if len(raw) != size or (crc and crc32(raw) != crc):
-        raise ValueError("chunk size or CRC mismatch")
-    inner = _Cursor(raw)
-    out = [(op, b) for op, b, _ in _records(inner)]
-    if not inner.at_end():
-        raise ValueError("torn record inside a chunk")
-    return out
-
-
 class NotMcapError(ValueError):
     """The file does not start with the MCAP magic: nothing in it can be recovered."""
 
 
 def scan_mcap(path: str | Path) -> ScanResult:
     """Every intact schema, channel and message of `path`, in file order; NotMcapError for a file that is none."""
-    data = Path(path).read_bytes()
-    result = ScanResult(file_size=len(data))
-    if data[:8] != MAGIC:
-        raise NotMcapError(f"{path}: not an MCAP file (no MCAP magic in its first 8 of {len(data)} bytes)")
-    cur = _Cursor(data, 8)
-    for op, body, end in _records(cur):
+    path = Path(path)
+    result = ScanResult(file_size=path.stat().st_size)
+    with path.open("rb") as stream:
+        if stream.read(len(MAGIC)) != MAGIC:
+            raise NotMcapError(f"{path}: not an MCAP file (no MCAP magic in its first 8 of {result.file_size} "
+                               "bytes)")
+        stream.seek(0)
+        result.valid_bytes = len(MAGIC)
+        # record_size_limit: a torn length field must not make the reader allocate more than the file holds
+        reader = StreamReader(stream, validate_crcs=True, record_size_limit=result.file_size)
         try:
-            if op == OP_HEADER:
-                result.profile = _Cursor(body).string()
-            elif op == OP_CHUNK:
-                staged = ScanResult()
-                for inner_op, inner_body in _chunk_records(body):
-                    _handle(inner_op, inner_body, staged)
-                result.schemas.update(staged.schemas)
-                result.channels.update(staged.channels)
-                result.messages.extend(staged.messages)
-            elif op == OP_FOOTER:
-                result.complete = True
-                result.valid_bytes = end
-                result.stop_reason = "footer"
-                return result
-            else:
-                _handle(op, body, result)
-        except (EOFError, ValueError, UnicodeDecodeError) as exc:
-            result.stop_reason = f"damaged record (opcode 0x{op:02x}) at offset {cur.pos - len(body) - 9}: {exc}"
+            for record in reader.records:
+                if isinstance(record, Message):
+                    result.messages.append(record)
+                elif isinstance(record, Channel):
+                    result.channels[record.id] = record
+                elif isinstance(record, Schema):
+                    result.schemas[record.id] = record
+                elif isinstance(record, Header):
+                    result.profile = record.profile
+                elif isinstance(record, Footer):
+                    result.complete = True
+                # a chunk's records come once the whole chunk was read and checked: the stream is past its end
+                result.valid_bytes = stream.tell()
+        except InvalidMagic:
+            # the footer's trailing magic is missing or wrong: everything up to the footer was read
+            result.stop_reason = "no MCAP magic after the footer"
             return result
-        result.valid_bytes = end
-    result.stop_reason = "end of data" if cur.at_end() else f"record cut short at offset {cur.pos}"
+        except _DAMAGE as exc:
+            at_end = result.valid_bytes >= result.file_size
+            result.stop_reason = ("end of data" if at_end else
+                                  f"record cut short or damaged at offset {result.valid_bytes}"
+                                  + (f": {exc}" if str(exc) else ""))
+            return result
+    result.stop_reason = "footer"
     return result

@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import sqlite3
 import sys
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -112,19 +113,16 @@ def _repair_mcap(bag: Path, files: list[Path], report: RepairReport, sidecar: di
             report.notes.append(f"{source.name}: kept {scan.valid_bytes} of {scan.file_size} bytes "
                                 f"({scan.stop_reason})")
             plans.append((path, scan))
+        counts: Counter[int] = Counter()
         for m in scan.messages:
-            ch = scan.channels.get(m.channel_id)
-            if ch is None:
-                continue
+            if m.channel_id in scan.channels:
+                counts[m.channel_id] += 1
+                start, end = min(start, m.log_time), max(end, m.log_time)
+        for cid, ch in scan.channels.items():  # a topic without a message still belongs in metadata
             schema = scan.schemas.get(ch.schema_id)
             acc = topics.setdefault(ch.topic, _TopicAcc(schema.name if schema else "",
-                                                         _normalise_qos(ch.metadata.get("offered_qos_profiles", ""))))
-            acc.count += 1
-            start, end = min(start, m.log_time), max(end, m.log_time)
-        for ch in scan.channels.values():  # topics without a message still belong in metadata
-            schema = scan.schemas.get(ch.schema_id)
-            topics.setdefault(ch.topic, _TopicAcc(schema.name if schema else "",
-                                                  _normalise_qos(ch.metadata.get("offered_qos_profiles", ""))))
+                                                        _normalise_qos(ch.metadata.get("offered_qos_profiles", ""))))
+            acc.count += counts[cid]
     document = _document(bag, "mcap", [f.name for f in files], topics, start, end, sidecar)
     info_text = dump_yaml(document["rosbag2_bagfile_information"]).strip()
     for path, scan in plans:
