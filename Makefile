@@ -12,7 +12,7 @@ SCENARIO ?= config/scenarios/paper_mu0.yaml
 SWEEP_ARGS ?=
 PYTEST_ARGS ?=
 
-.PHONY: setup build demo sweep test test-slow fuzz lint bench docs clean
+.PHONY: setup build demo sweep test test-slow fuzz lint bench validate docs clean
 
 setup: $(BUILT)
 
@@ -54,6 +54,11 @@ fuzz: $(INSTALLED)
 
 bench: $(BUILT)
 	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+
+# The validation matrix (bench/validation_matrix.py): every case and ensemble member, per track and section; writes
+# docs/validation.md. About 20 minutes on 2 cores.
+validate: $(BUILT)
+	source $(WS)/install/setup.bash && $(BIN)/python bench/validation_matrix.py
 
 # config/params/*.yaml and docs/ros_api.md, generated from the parameter specs and mpc3_common.interfaces.
 docs: $(BUILT)

@@ -138,10 +138,11 @@ class PaperRunResult:
 def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeNetwork | None = None,
               settings: WorldSettings | None = None, control_rate_hz: float | None = None,
               drivetrain: Drivetrain | None = None, command: float = PAPER_INPUT_SPEED,
-              stop_s: float | None = None, max_time: float = 90.0,
+              stop_s: float | None = None, max_time: float = 90.0, start_s: float | None = None,
               each: Callable[[SimWorld, np.ndarray], None] | None = None) -> PaperRunResult:
     """Run the robot at orientation `mu_deg` through `network` until it leaves it, passes `stop_s` (m of arc
-    length) or `max_time` (s of sim time). `control_rate_hz` (default: the physics rate) must divide the physics
+    length) or `max_time` (s of sim time), inserted with its centre at `start_s` (default: half its length from the
+    start, as the sim node inserts it). `control_rate_hz` (default: the physics rate) must divide the physics
     rate. `each(world, torques)` is called after every control step (diagnostics); its time is left out of
     `wall_time`."""
     robot = paper_robot() if robot is None else robot
@@ -155,7 +156,7 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
     rows: list[tuple[float, ...]] = []
     finished = stopped = False
     last_stamp: float | None = None
-    with SimWorld(robot, network, mu_deg, settings) as world:
+    with SimWorld(robot, network, mu_deg, settings, start_s=start_s) as world:
         wall0 = time.perf_counter()
         probe_time = 0.0                  # spent in `each`: diagnostics, not counted as stepping time
         while world.time < max_time:
