@@ -125,6 +125,7 @@ class PaperRunResult:
     rows: np.ndarray         # (control steps, 8): t, s, offset, section, track speeds A/B/C (m/s), mu (rad)
     finished: bool           # the body left the far end of the network
     stopped: bool            # reached stop_s
+    command_time: float = 0.0  # s of sim time when the motor command started
 
     @property
     def track_speeds(self) -> np.ndarray:
@@ -139,12 +140,14 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
               settings: WorldSettings | None = None, control_rate_hz: float | None = None,
               drivetrain: Drivetrain | None = None, command: float = PAPER_INPUT_SPEED,
               stop_s: float | None = None, max_time: float = 90.0, start_s: float | None = None,
+              command_time: float = 0.0,
               each: Callable[[SimWorld, np.ndarray], None] | None = None) -> PaperRunResult:
     """Run the robot at orientation `mu_deg` through `network` until it leaves it, passes `stop_s` (m of arc
     length) or `max_time` (s of sim time), inserted with its centre at `start_s` (default: half its length from the
-    start, as the sim node inserts it). `control_rate_hz` (default: the physics rate) must divide the physics
-    rate. `each(world, torques)` is called after every control step (diagnostics); its time is left out of
-    `wall_time`."""
+    start, as the sim node inserts it). The motor is commanded 0 until `command_time` s of sim time, then `command`
+    (a start by hand: the nodes up first, the command later). `control_rate_hz` (default: the physics rate) must
+    divide the physics rate. `each(world, torques)` is called after every control step (diagnostics); its time is
+    left out of `wall_time`."""
     robot = paper_robot() if robot is None else robot
     network = paper_network() if network is None else network
     settings = WorldSettings() if settings is None else settings
@@ -162,7 +165,8 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
         while world.time < max_time:
             stamp = world.time
             w = world.joint_state().velocity[:3]
-            torques = dtrain.step(w, command, 0.0 if last_stamp is None else stamp - last_stamp)
+            torques = dtrain.step(w, command if stamp >= command_time - 1e-12 else 0.0,
+                                  0.0 if last_stamp is None else stamp - last_stamp)
             last_stamp = stamp
             world.step(torques, substeps)
             pr = world.progress()
@@ -180,7 +184,7 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
                 break
         wall = time.perf_counter() - wall0 - probe_time
         return PaperRunResult(mu_deg, world.time, wall, world.step_count, len(rows), np.array(rows),
-                              finished, stopped)
+                              finished, stopped, command_time)
 
 
 def traversal_faults(result: PaperRunResult, network: PipeNetwork, half_length: float) -> list[str]:
@@ -193,7 +197,7 @@ def traversal_faults(result: PaperRunResult, network: PipeNetwork, half_length: 
     if not (result.finished or result.stopped):
         faults.append(f"stuck at s = {s[-1]:.3f} m after {t[-1]:.1f} s")
     elif result.finished:
-        limit = MAX_SLOW * (network.length - half_length) / V_MEAN
+        limit = result.command_time + MAX_SLOW * (network.length - half_length) / V_MEAN
         if t[-1] > limit:
             faults.append(f"took {t[-1]:.1f} s, more than {MAX_SLOW:g} x D_R / v = {limit:.1f} s (wedging)")
     back = np.maximum.accumulate(s) - s
@@ -205,14 +209,16 @@ def traversal_faults(result: PaperRunResult, network: PipeNetwork, half_length: 
         k = int(offset.argmax())
         faults.append(f"the body centre left the centreline by {offset[k] * 1e3:.0f} mm at t = {t[k]:.1f} s")
     n = int(np.searchsorted(t, t[0] + FAULT_WINDOW))
-    if 0 < n < len(t):
-        body = (s[n:] - s[:-n]) / (t[n:] - t[:-n]) / V_MEAN
+    driven = t[:-n] >= result.command_time - 1e-9 if n > 0 else np.zeros(0, dtype=bool)   # windows under command
+    if 0 < n < len(t) and driven.any():
+        body = np.where(driven, (s[n:] - s[:-n]) / (t[n:] - t[:-n]) / V_MEAN, 0.0)
         if body.max() > MAX_AHEAD:
             k = int(body.argmax())
             faults.append(f"fell: the body ran at {body[k]:.2f} v over {FAULT_WINDOW:g} s from t = {t[k]:.1f} s "
                           f"(s = {s[k]:.3f} m)")
         cum = np.vstack((np.zeros(3), np.cumsum(result.track_speeds, axis=0)))
         track = (cum[n:] - cum[:-n]) / n / V_MEAN     # row k: the mean over control steps k .. k + n - 1
+        track = np.where(driven[:, None], track[:len(driven)], np.inf)  # before the command: not judged
         for i, letter in enumerate("ABC"):
             if track[:, i].min() < 0.0:
                 k = int(track[:, i].argmin())

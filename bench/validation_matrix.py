@@ -48,14 +48,17 @@ STRAIGHT_TOL, BEND_TOL, MU_TOL_DEG = 1.0, 1.5, 2.0      # %, %, deg
 MU_STEP, MEMBER_MU_STEP, MEMBER_S_STEP = 15.0, 0.1, 1e-4  # deg, deg, m
 CONTROL_RATE = 30.0                                     # Hz, config/params/sim.yaml
 TRACKS = "ABC"
-# (network file stem, orientations in deg): the paper network at every 15 deg; networks of our own at three
-# orientations, none of them tuned on
-CASES: tuple[tuple[str, tuple[float, ...]], ...] = (
-    ("paper", tuple(MU_STEP * k for k in range(24))),
-    ("short_radius_elbow", (0.0, 45.0, 100.0)),
-    ("wide_s_bend_horizontal", (0.0, 45.0, 100.0)),
-    ("inclined_u_bend", (0.0, 45.0, 100.0)),
-    ("chain_3d", (0.0, 45.0, 100.0)),
+RUNNER, BY_HAND = "runner", "by hand"
+BY_HAND_DELAYS = (1.0, 5.0)                             # s of sim time before the command, over the members
+# (network file stem, orientations in deg, start): the paper network at every 15 deg from the runner's start and
+# every 30 deg by hand; networks of our own at three orientations, none of them tuned on
+CASES: tuple[tuple[str, tuple[float, ...], str], ...] = (
+    ("paper", tuple(MU_STEP * k for k in range(24)), RUNNER),
+    ("paper", tuple(2 * MU_STEP * k for k in range(12)), BY_HAND),
+    ("short_radius_elbow", (0.0, 45.0, 100.0), RUNNER),
+    ("wide_s_bend_horizontal", (0.0, 45.0, 100.0), RUNNER),
+    ("inclined_u_bend", (0.0, 45.0, 100.0), RUNNER),
+    ("chain_3d", (0.0, 45.0, 100.0), RUNNER),
 )
 
 
@@ -66,10 +69,12 @@ class Member:
     index: int             # 0 .. members - 1
     d_mu: float            # deg added to the insertion orientation
     d_s: float             # m added to the insertion arc length
+    start: str = RUNNER    # RUNNER: 120 rpm from t = 0; BY_HAND: 0 until command_time, then 120 rpm
+    command_time: float = 0.0
 
     @property
     def case(self) -> str:
-        return f"{self.network} mu={self.mu_deg:g}"
+        return f"{self.network} mu={self.mu_deg:g}" + (" by hand" if self.start == BY_HAND else "")
 
 
 @dataclass
@@ -133,11 +138,14 @@ def angle_difference(a_deg: float, b_deg: float) -> float:
     return d - 360.0 if d > 180.0 else d
 
 
-def members_of(network: str, mu_deg: float, count: int) -> list[Member]:
-    """`count` members spread symmetrically about the nominal insertion (the middle one is the nominal run)."""
+def members_of(network: str, mu_deg: float, count: int, start: str = RUNNER) -> list[Member]:
+    """`count` members spread symmetrically about the nominal insertion (the middle one is the nominal run); by
+    hand, their commands come BY_HAND_DELAYS[0] to [1] s after the start, evenly spread."""
     half = (count - 1) / 2.0
+    lo, hi = BY_HAND_DELAYS
     return [Member(network, mu_deg, k, MEMBER_MU_STEP * (k - half) / max(half, 1.0),
-                   MEMBER_S_STEP * (k - half) / max(half, 1.0)) for k in range(count)]
+                   MEMBER_S_STEP * (k - half) / max(half, 1.0), start,
+                   lo + (hi - lo) * k / max(count - 1, 1) if start == BY_HAND else 0.0) for k in range(count)]
 
 
 def run_member(member: Member) -> MemberResult:
@@ -145,7 +153,8 @@ def run_member(member: Member) -> MemberResult:
     network = paper_network(member.network)
     half = robot.body.length / 2.0
     res = paper_run(member.mu_deg + member.d_mu, robot=robot, network=network, control_rate_hz=CONTROL_RATE,
-                    max_time=1.3 * network.length / V_MEAN + 10.0, start_s=half + member.d_s)
+                    max_time=member.command_time + 1.3 * network.length / V_MEAN + 10.0, start_s=half + member.d_s,
+                    command_time=member.command_time)
     out = MemberResult(member, traversal_faults(res, network, half), sim_time=res.sim_time,
                        wall_time=res.wall_time)
     mu = math.radians(member.mu_deg)
@@ -226,7 +235,9 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
         "",
         "A case passes when every member passes. Cells: the section's worst track, its error from the band in %",
         "(bends: also from Kim and from the rigid-row law, and the measured mu's drift in deg); a miss is in bold.",
-        "Not in this matrix: the by-hand start (nodes first, the command 1-5 s later); it runs over DDS.",
+        "Starts: the scenario runner's (120 rpm from t = 0), and by hand: the motor commanded 0 (the differential",
+        f"holds the tracks) until {BY_HAND_DELAYS[0]:g}-{BY_HAND_DELAYS[1]:g} s of sim time, spread over the members, "
+        "then 120 rpm; the robot sits on its springs meanwhile.",
         "",
         "## Summary",
         "",
@@ -259,19 +270,21 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
         cells = [f"{max(bends, key=abs):+.2f}" if bends else "-",
                  f"{max(straights, key=abs):+.2f}" if straights else "-", f"{max(drift):.1f}" if drift else "-"]
         lines.append(f"| {case} | {sum(r.passed for r in rs)} / {len(rs)} | " + " | ".join(cells) + " |")
-    lines += ["", "## Every member", "", "| case | member (d_mu deg, d_s mm) | result | sections: worst track |",
+    lines += ["", "## Every member", "", "| case | member (d_mu deg, d_s mm; by hand: command at s) | result | "
+              "sections: worst track |",
               "| --- | --- | --- | --- |"]
     for r in results:
         m = r.member
         verdict = "pass" if r.passed else ("FAULT: " + "; ".join(r.faults) if r.faults else "miss")
         cells = "; ".join(_section_cell(s, m.mu_deg) for s in r.sections)
-        lines.append(f"| {m.case} | {m.index} ({m.d_mu:+.2f}, {m.d_s * 1e3:+.2f}) | {verdict} | {cells} |")
+        at = f"; {m.command_time:g}" if m.start == BY_HAND else ""
+        lines.append(f"| {m.case} | {m.index} ({m.d_mu:+.2f}, {m.d_s * 1e3:+.2f}{at}) | {verdict} | {cells} |")
     return "\n".join(lines) + "\n"
 
 
 def all_members(members: int, quick: bool) -> list[Member]:
-    cases = CASES if not quick else (("paper", (45.0,)), ("short_radius_elbow", (0.0,)))
-    return [m for network, mus in cases for mu in mus for m in members_of(network, mu, members)]
+    cases = CASES if not quick else (("paper", (45.0,), BY_HAND), ("short_radius_elbow", (0.0,), RUNNER))
+    return [m for network, mus, start in cases for mu in mus for m in members_of(network, mu, members, start)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
