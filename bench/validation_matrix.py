@@ -222,7 +222,7 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
         "## What is judged",
         "",
         "Each run is the pure physics stepped like the nodes (`bench/paper_run.py`: the sim's world and the 3-OOD at",
-        "the shipped 240 Hz physics and 30 Hz torque exchange, 120 rpm from t = 0, the scenario runner's start).",
+        "the shipped 240 Hz physics and 30 Hz torque exchange, the command 120 rpm on the input shaft).",
         f"A case is a network and an orientation mu; its members are inserted {MEMBER_MU_STEP:g} deg and "
         f"{MEMBER_S_STEP * 1e3:g} mm apart.",
         "A member passes when it traverses the network without a traversal fault and, over each section's steady",
