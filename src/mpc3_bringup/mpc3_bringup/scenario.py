@@ -207,6 +207,9 @@ def revive(commands: dict[str, list[str]], watcher, procs: dict, logs: dict[str,
     wait_until_recorded(watcher.node, watcher.spin_once, procs, logs, REVIVE_TIMEOUT, watcher.command_pub,
                         first_command=lambda: watcher.publish_command(motor_speed(watcher.sim_time)),
                         status=lambda: watcher.differential_status, stale=stale)
+    # Until the sim was paused it stepped limp, and in a vertical pipe a limp robot rolls back: the stall window
+    # starts again from the first sample after the restart, as at the start of the run.
+    watcher.stall.restart()
 
 
 def bag_parts_dir(bag: Path) -> Path:

@@ -50,6 +50,10 @@ class StallWatch:
             self.anchor = (t, s)
         self.last = (t, s)
 
+    def restart(self) -> None:
+        """Judge afresh from the next sample (after a node restart: the steps the robot ran limp are no stall)."""
+        self.anchor = self.last = None
+
     @property
     def stalled(self) -> bool:
         return (self.anchor is not None and self.last is not None

@@ -36,6 +36,20 @@ def test_stall_needs_a_command_and_a_full_window():
     assert not w.stalled
 
 
+def test_a_restarted_stall_window_forgets_the_height_lost_before_it():
+    w = StallWatch(distance=0.005, window=1.0)
+    w.update(0.0, 0.30, commanded=True)
+    for k in range(1, 6):
+        w.update(0.1 * k, 0.30 - 0.02 * k, commanded=True)     # rolled back 100 mm (limp)
+    w.restart()
+    for k in range(6, 16):
+        w.update(0.1 * k, 0.20 + 0.002 * (k - 6), commanded=True)   # climbing again, still below 0.30
+    assert not w.stalled                   # judged from the restart: 18 mm of progress in 0.9 s
+    for k in range(16, 28):
+        w.update(0.1 * k, 0.218, commanded=True)
+    assert w.stalled                       # and a real stall after it is still one
+
+
 def test_peers_sim_and_differential_levels():
     p = PeerWatch(timeout=1.0, started=100.0)
     assert p.sim(100.5)[0] == STALE and p.sim(101.5)[0] == ERROR
