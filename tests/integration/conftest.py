@@ -86,8 +86,13 @@ def workspace(tmp_path_factory) -> Path:
 @pytest.fixture
 def node_env(workspace, ros_domain) -> dict[str, str]:
     """Environment for node processes: the built workspace sourced, this test's domain, unbuffered output."""
+    return node_environment(workspace, ros_domain)
+
+
+def node_environment(workspace: Path, domain: int) -> dict[str, str]:
+    """node_env's environment for a given domain (for fixtures wider than one test)."""
     env = workspace_env(workspace)
-    env["ROS_DOMAIN_ID"] = str(ros_domain)
+    env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env["PYTHONUNBUFFERED"] = "1"
     env.pop("ROS_LOCALHOST_ONLY", None)

@@ -19,6 +19,7 @@ import pytest
 import yaml
 from kim_by_hand import ROBOT_FILE, kim, pipe_radius, sections_by_hand
 
+from conftest import next_domain_id, node_environment
 from mpc3_bringup.scenario import load_scenario, run_scenario
 from mpc3_common import interfaces as api
 from mpc3_common.config import config_dir
@@ -61,15 +62,9 @@ def track_speeds_and_arc_length(bag) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def paper_run_bag(tmp_path_factory, workspace):
-    import os
-
-    from conftest import next_domain_id
-    from mpc3_bringup.ros2run import workspace_env
-
+    """The one run both tests judge (about 20 s of wall time), on a domain of this test session's own."""
     tmp = tmp_path_factory.mktemp("paper_run")
-    env = workspace_env(workspace, os.environ)
-    env["ROS_DOMAIN_ID"] = str(next_domain_id())
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env = node_environment(workspace, next_domain_id())
     paper = load_scenario(config_dir() / "scenarios" / "paper_mu0.yaml")
     scenario = paper.model_copy(update={"name": f"paper_mu{MU_DEG:g}", "orientation_deg": MU_DEG})
     result = run_scenario(scenario, tmp / "bag", tmp / "logs", env=env, progress=False)
