@@ -180,14 +180,10 @@ def _machine() -> str:
     return f"{os.cpu_count()} CPU cores ({platform.machine()}), Python {platform.python_version()}"
 
 
-def _worst(result: MemberResult, kind: str) -> tuple[float, SectionVerdict | None]:
-    best: tuple[float, SectionVerdict | None] = (0.0, None)
-    for sec in result.sections:
-        if sec.kind == kind:
-            e = float(sec.error_band[sec.worst_track])
-            if best[1] is None or abs(e) > abs(best[0]):
-                best = (e, sec)
-    return best
+def _worst(result: MemberResult, kind: str) -> tuple[float, SectionVerdict] | None:
+    """(band error %, section) of the member's worst track over its sections of `kind`; None without one."""
+    errors = [(float(s.error_band[s.worst_track]), s) for s in result.sections if s.kind == kind]
+    return max(errors, key=lambda e: abs(e[0]), default=None)
 
 
 def _section_cell(sec: SectionVerdict, commanded: float) -> str:
@@ -204,10 +200,9 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
         by_case.setdefault(r.member.case, []).append(r)
     passed_cases = [c for c, rs in by_case.items() if all(r.passed for r in rs)]
     passed_members = sum(r.passed for r in results)
-    worst_bend = max(((abs(_worst(r, "bend")[0]), r) for r in results if _worst(r, "bend")[1] is not None),
-                     key=lambda x: x[0], default=(0.0, None))
-    worst_straight = max(((abs(_worst(r, "straight")[0]), r) for r in results
-                          if _worst(r, "straight")[1] is not None), key=lambda x: x[0], default=(0.0, None))
+    worst = {kind: {id(r): w for r in results if (w := _worst(r, kind)) is not None} for kind in ("bend", "straight")}
+    overall = {kind: max(((w, r) for r in results if (w := worst[kind].get(id(r))) is not None),
+                         key=lambda x: abs(x[0][0]), default=None) for kind in ("bend", "straight")}
     lines = [
         "# Validation matrix",
         "",
@@ -244,18 +239,15 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
         f"- **{len(passed_cases)} of {len(by_case)} cases pass** (every member); {passed_members} of "
         f"{len(results)} members pass.",
     ]
-    if worst_bend[1] is not None:
-        e, sec = _worst(worst_bend[1], "bend")
-        assert sec is not None
-        m = worst_bend[1].member
-        lines.append(f"- worst bend: {m.case} member {m.index}, section {sec.index}, track "
-                     f"{TRACKS[sec.worst_track]}: {e:+.2f} % from the band (Kim {sec.error_kim[sec.worst_track]:+.2f}"
-                     f" %, rigid row {sec.error_rigid[sec.worst_track]:+.2f} %).")
-    if worst_straight[1] is not None:
-        e, sec = _worst(worst_straight[1], "straight")
-        assert sec is not None
-        m = worst_straight[1].member
-        lines.append(f"- worst straight: {m.case} member {m.index}, section {sec.index}, track "
+    if overall["bend"] is not None:
+        (e, sec), r = overall["bend"]
+        i = sec.worst_track
+        lines.append(f"- worst bend: {r.member.case} member {r.member.index}, section {sec.index}, track "
+                     f"{TRACKS[i]}: {e:+.2f} % from the band (Kim {sec.error_kim[i]:+.2f} %, rigid row "
+                     f"{sec.error_rigid[i]:+.2f} %).")
+    if overall["straight"] is not None:
+        (e, sec), r = overall["straight"]
+        lines.append(f"- worst straight: {r.member.case} member {r.member.index}, section {sec.index}, track "
                      f"{TRACKS[sec.worst_track]}: {e:+.2f} %.")
     faulted = [r for r in results if r.faults]
     lines.append(f"- traversal faults: {len(faulted)} members"
@@ -264,8 +256,8 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
     lines += ["", "## Cases", "", "| case | members passed | worst bend (band %) | worst straight (%) | max mu drift "
               "in a bend (deg) |", "| --- | --- | --- | --- | --- |"]
     for case, rs in by_case.items():
-        bends = [_worst(r, "bend")[0] for r in rs if _worst(r, "bend")[1] is not None]
-        straights = [_worst(r, "straight")[0] for r in rs if _worst(r, "straight")[1] is not None]
+        bends = [worst["bend"][id(r)][0] for r in rs if id(r) in worst["bend"]]
+        straights = [worst["straight"][id(r)][0] for r in rs if id(r) in worst["straight"]]
         drift = [abs(s.mu_drift(r.member.mu_deg)) for r in rs for s in r.sections if s.kind == "bend"]
         cells = [f"{max(bends, key=abs):+.2f}" if bends else "-",
                  f"{max(straights, key=abs):+.2f}" if straights else "-", f"{max(drift):.1f}" if drift else "-"]

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import csv
 import math
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -60,15 +62,21 @@ def track_speeds_and_arc_length(bag) -> tuple[np.ndarray, np.ndarray]:
     return np.array([progress[k] for k in stamps]), np.array([joints[k] for k in stamps])
 
 
+@dataclass(frozen=True)
+class PaperRun:
+    bag: Path
+    means: list[tuple[int, dict, np.ndarray]]    # steady_means of the bag, read once
+
+
 @pytest.fixture(scope="module")
-def paper_run_bag(tmp_path_factory, workspace):
+def paper_run(tmp_path_factory, workspace) -> PaperRun:
     """The one run both tests judge (about 20 s of wall time), on a domain of this test session's own."""
     tmp = tmp_path_factory.mktemp("paper_run")
     env = node_environment(workspace, next_domain_id())
     paper = load_scenario(config_dir() / "scenarios" / "paper_mu0.yaml")
     scenario = paper.model_copy(update={"name": f"paper_mu{MU_DEG:g}", "orientation_deg": MU_DEG})
-    result = run_scenario(scenario, tmp / "bag", tmp / "logs", env=env, progress=False)
-    return result.bag
+    bag = run_scenario(scenario, tmp / "bag", tmp / "logs", env=env, progress=False).bag
+    return PaperRun(bag, steady_means(*track_speeds_and_arc_length(bag)))
 
 
 def limp_steps(bag) -> str:
@@ -97,11 +105,10 @@ def steady_means(s: np.ndarray, speeds: np.ndarray) -> list[tuple[int, dict, np.
     return out
 
 
-def test_every_track_follows_kim_in_every_section(paper_run_bag):
-    s, speeds = track_speeds_and_arc_length(paper_run_bag)
+def test_every_track_follows_kim_in_every_section(paper_run):
     r = pipe_radius()
-    limp = limp_steps(paper_run_bag)
-    for k, sec, mean in steady_means(s, speeds):
+    limp = limp_steps(paper_run.bag)
+    for k, sec, mean in paper_run.means:
         if sec["type"] == "straight":
             np.testing.assert_allclose(mean, V_COMMANDED, rtol=STRAIGHT_TOL, err_msg=f"straight {k}, limp steps {limp}")
         else:
@@ -109,14 +116,13 @@ def test_every_track_follows_kim_in_every_section(paper_run_bag):
             np.testing.assert_allclose(mean, theory, rtol=BEND_TOL, err_msg=f"bend {k}, limp steps {limp}")
 
 
-def test_the_analysis_of_the_real_bag_agrees_with_the_hand_computation(paper_run_bag, tmp_path):
+def test_the_analysis_of_the_real_bag_agrees_with_the_hand_computation(paper_run, tmp_path):
     out = tmp_path / "analysis"
-    assert analyze.main([str(paper_run_bag), "--no-figures", "--quiet", "--out", str(out)]) == 0
+    assert analyze.main([str(paper_run.bag), "--no-figures", "--quiet", "--out", str(out)]) == 0
     with (out / "sections.csv").open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    s, speeds = track_speeds_and_arc_length(paper_run_bag)
     r = pipe_radius()
-    for k, sec, mean in steady_means(s, speeds):
+    for k, sec, mean in paper_run.means:
         for i, track in enumerate(api.TRACK_NAMES):
             row = next(x for x in rows if x["section"].split()[0] == str(k) and x["track"] == track)
             assert float(row["sim_mean_mps"]) == pytest.approx(mean[i], abs=2e-4), (k, track)

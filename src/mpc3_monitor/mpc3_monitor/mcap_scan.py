@@ -13,15 +13,15 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mcap.exceptions import EndOfFile, InvalidMagic, McapError
+from mcap.exceptions import InvalidMagic, McapError
 from mcap.records import Channel, Footer, Header, Message, Schema
-from mcap.stream_reader import CRCValidationError, StreamReader
+from mcap.stream_reader import StreamReader
 
 MAGIC = b"\x89MCAP0\r\n"
-# Reading stops at the first of these: the file ends inside a record (EndOfFile, or struct.error where a field
-# is cut), a chunk fails its CRC, a record's fields do not decode, or a record is longer than the file holds.
-_DAMAGE = (EndOfFile, CRCValidationError, McapError, struct.error, ValueError, UnicodeDecodeError, MemoryError,
-           IndexError, OverflowError)
+# Reading stops at the first of these: the file ends inside a record (McapError's EndOfFile, or struct.error
+# where a fixed field is cut), a record longer than the file (RecordLengthLimitExceeded), a chunk that fails its
+# CRC (CRCValidationError, a ValueError) or fields that do not decode (UnicodeDecodeError, a ValueError).
+_DAMAGE = (McapError, struct.error, ValueError)
 
 __all__ = ["Channel", "Message", "NotMcapError", "ScanResult", "Schema", "scan_mcap"]
 
