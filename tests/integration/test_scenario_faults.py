@@ -3,10 +3,13 @@ run goes on to the far end with no step lost from the bag."""
 
 from __future__ import annotations
 
+import bisect
 import random
 import re
 import signal
 import threading
+import time
+from dataclasses import dataclass
 
 import psutil
 import pytest
@@ -15,10 +18,11 @@ import yaml
 from mpc3_bringup.scenario import run_scenario
 from mpc3_common import interfaces as api
 from mpc3_common.config.scenario import ScenarioConfig
+from mpc3_monitor.monitor_params import SPEC_BY_NAME as MONITOR_PARAMS
 
 W_IN = 12.566370614359172
 KILL_AT = 2.0                      # s of sim time
-MONITOR_KILL_AT = 8.0
+MONITOR_KILL_AT = 18.0             # late enough that the unflushed bound is not the start of the run
 CONTROL_STEP_NS = round(1e9 / 30.0)
 
 pytestmark = pytest.mark.ros
@@ -39,7 +43,7 @@ def level_pipe(tmp_path):
 
 @pytest.fixture
 def long_level_pipe(tmp_path):
-    return _level_pipe(tmp_path / "long_level.yaml", 0.8)     # about 14 s
+    return _level_pipe(tmp_path / "long_level.yaml", 1.5)     # about 26 s
 
 
 def _node_processes(executable: str) -> list[psutil.Process]:
@@ -47,9 +51,20 @@ def _node_processes(executable: str) -> list[psutil.Process]:
             if p.is_running() and any(executable in part for part in p.cmdline())]
 
 
+@dataclass(frozen=True)
+class Kill:
+    sim_s: float        # /clock as the test's node had it when the signal was sent
+    executable: str
+    sig: int
+    pid: int
+    wall_s: float       # time.monotonic() when it was sent
+
+
 class Killer:
     """Watches /clock from the test's own node (a thread) and sends each (sim time s, executable, signal) of a
-    schedule to the runner's node process of that name once /clock has passed its time."""
+    schedule to the runner's node process of that name once /clock has passed its time. It keeps the wall time
+    at which each /clock arrived, so a bound given in wall seconds (the monitor's flush interval) can be turned
+    into control steps at the speed the run really had."""
 
     def __init__(self, context, schedule: list[tuple[float, str, int]]):
         import rclpy
@@ -58,16 +73,24 @@ class Killer:
 
         self.node = rclpy.create_node("fault_injector", context=context)
         self.clock_ns = -1
+        self.clock_walls: list[tuple[float, int]] = []      # (time.monotonic(), /clock ns) per /clock received
         self.node.create_subscription(Clock, api.CLOCK, self._on_clock, 10)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.pending = sorted(schedule)
-        self.sent: list[tuple[float, str, int, int]] = []    # (sim time, executable, signal, pid)
+        self.sent: list[Kill] = []
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run)
 
     def _on_clock(self, msg) -> None:
         self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
+        self.clock_walls.append((time.monotonic(), self.clock_ns))
+
+    def step_at(self, wall_s: float) -> int:
+        """The control step /clock had reached at a wall time (0 before the first /clock)."""
+        walls = [wall for wall, _ in self.clock_walls]
+        i = bisect.bisect_right(walls, wall_s)
+        return step_of(self.clock_walls[i - 1][1] * 1e-9) if i else 0
 
     def _run(self) -> None:
         while not self.stop.is_set():
@@ -76,7 +99,7 @@ class Killer:
                 _, executable, sig = self.pending.pop(0)
                 for proc in _node_processes(executable):
                     proc.send_signal(sig)
-                    self.sent.append((self.clock_ns * 1e-9, executable, sig, proc.pid))
+                    self.sent.append(Kill(self.clock_ns * 1e-9, executable, sig, proc.pid, time.monotonic()))
 
     def __enter__(self) -> Killer:
         self.thread.start()
@@ -87,6 +110,10 @@ class Killer:
         self.thread.join(10)
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
+
+
+def step_of(sim_s: float) -> int:
+    return round(sim_s * 1e9 / CONTROL_STEP_NS)
 
 
 def control_steps(bag) -> list[int]:
@@ -153,7 +180,9 @@ def gap_blocks(gap: list[int]) -> list[tuple[int, int]]:
 
 
 DIED = re.compile(r"the monitor died \(exit code -?\d+\) at t = ([0-9.]+) s")
-FLUSH_STEPS = 150       # control steps a SIGKILLed monitor may not have flushed: 1 s of wall time at up to 5x real time
+# What a SIGKILLed monitor may not have flushed: what came after its last flush, one flush interval of wall time
+# before the kill at most, plus what was still queued for its writer or late on its timer (the margin).
+UNFLUSHED_WALL_S = MONITOR_PARAMS["flush_interval"].default + 0.5
 DETECT_STEPS = 60       # control steps the sim may take between the monitor's exit and the runner's pause
 
 
@@ -177,17 +206,22 @@ def test_random_kills_in_the_paper_run_lose_nothing(tmp_path, node_env, rclpy_co
             failure = str(exc)
     err = capfd.readouterr().err
     print(f"seed {seed}: schedule {schedule}\nsent {killer.sent}\n{err}")
-    if any(name == "sim_node" for _, name, _, _ in killer.sent):
+    if any(kill.executable == "sim_node" for kill in killer.sent):
         assert failure is not None and "sim node died" in failure, failure
     else:
         assert failure is None, failure
         assert result.stop_reason == "robot left the far end", result
     steps = control_steps(bag)
     assert steps and steps[0] == 0, "the bag does not start at the first control step"
-    deaths = [round(float(t) * 1e9 / CONTROL_STEP_NS) for t in DIED.findall(err)]
+    deaths = [step_of(float(t)) for t in DIED.findall(err)]
+    windows = []                        # (first, last) control steps that may be missing, per monitor kill
+    for kill in (k for k in killer.sent if k.executable == "monitor_node"):
+        later = [d for d in deaths if d >= step_of(kill.sim_s)]
+        if later:
+            windows.append((killer.step_at(kill.wall_s - UNFLUSHED_WALL_S), min(later) + DETECT_STEPS))
     for first, last in gap_blocks(missing_steps(steps)):
-        assert any(d - FLUSH_STEPS <= first and last <= d + DETECT_STEPS for d in deaths), \
-            f"steps {first}..{last} missing, not where a monitor was down (its deaths at steps {deaths})"
+        assert any(lo <= first and last <= hi for lo, hi in windows), \
+            f"steps {first}..{last} missing, not where a monitor was down (windows {windows})"
 
 
 def missing_steps(steps: list[int]) -> list[int]:
@@ -202,7 +236,7 @@ def test_a_killed_monitor_is_restarted_and_the_bag_has_every_step_it_was_alive_f
     sig = signal.SIGKILL
     scenario = ScenarioConfig.model_validate({
         "name": "killed_monitor", "network": str(long_level_pipe), "motor": {"kind": "constant", "speed": W_IN},
-        "stop": {"max_sim_time": 30.0, "max_wall_time": 240.0}})
+        "stop": {"max_sim_time": 45.0, "max_wall_time": 240.0}})
     bag = tmp_path / "bag"
     with Killer(rclpy_context, [(MONITOR_KILL_AT, "monitor_node", sig)]) as killer:
         result = run_scenario(scenario, bag, tmp_path / "logs", env=node_env, progress=False)
@@ -213,16 +247,16 @@ def test_a_killed_monitor_is_restarted_and_the_bag_has_every_step_it_was_alive_f
     assert not (tmp_path / "bag_parts").exists()              # merged, then removed
     steps = control_steps(bag)
     gap = missing_steps(steps)
-    killed_at = round(killer.sent[0][0] * 1e9 / CONTROL_STEP_NS)
-    # The gap lies where the monitor was down: from its last flush (SIGKILL: at most flush_interval = 1 s of wall
-    # time, a few s of sim time, before the kill) or from the kill (SIGINT: it drains and closes its part), to the
-    # pause the runner puts the sim in; one block, none elsewhere.
-    print(f"killed at step {killed_at}; missing {gap[:3]}..{gap[-3:]} ({len(gap)})")
+    kill = killer.sent[0]
+    killed_at, unflushed_from = step_of(kill.sim_s), killer.step_at(kill.wall_s - UNFLUSHED_WALL_S)
+    # The gap lies where the monitor was down: from its last flush (at most flush_interval of wall time before the
+    # kill) to the pause the runner puts the sim in; one block, none elsewhere.
+    print(f"killed at step {killed_at}, unflushed from step {unflushed_from} at the earliest; "
+          f"missing {gap[:3]}..{gap[-3:]} ({len(gap)})")
     assert steps[0] == 0 and steps[-1] * CONTROL_STEP_NS > MONITOR_KILL_AT * 1e9
     if gap:
         assert gap == list(range(gap[0], gap[-1] + 1)), "more than one gap"
-        lead = 150 if sig == signal.SIGKILL else 2                 # steps before the kill that may be lost
-        assert killed_at - lead <= gap[0] and gap[-1] <= killed_at + 60, (killed_at, gap[0], gap[-1])
+        assert unflushed_from <= gap[0] and gap[-1] <= killed_at + DETECT_STEPS, (unflushed_from, killed_at, gap)
     from rosbags.rosbag2 import Reader
 
     with Reader(bag) as reader:                               # the run facts survived the merge
