@@ -35,7 +35,6 @@ from paper_run import (
     paper_network,
     paper_robot,
     paper_run,
-    roller_offsets,
     section_mu,
     steady_section_speeds,
     traversal_faults,
@@ -111,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         half = robot.body.length / 2
         windows = {idx: (lo, hi) for idx, _, _, lo, hi in steady_section_speeds(res, network, half)}
         fixed, measured = kim_errors(res, network, half), kim_errors(res, network, half, measured=True)
-        row = (roller_offsets(robot), robot.module.track.roller_radius)
+        row = robot.module.track.rigid_row()
         rows_fixed = kim_errors(res, network, half, rigid_row=row)
         rows_measured = kim_errors(res, network, half, measured=True, rigid_row=row)
         for (idx, kind, meas, theo, err), (_, _, _, _, err_m), (_, _, _, theo_r, _), (_, _, _, _, err_r) in zip(

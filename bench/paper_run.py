@@ -41,7 +41,7 @@ from mpc3_common.geometry import PipeNetwork  # noqa: E402
 from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
-from mpc3_sim.robot_model import MODULES, roller_offsets, yawed_rollers  # noqa: E402
+from mpc3_sim.robot_model import MODULES, yawed_rollers  # noqa: E402
 from mpc3_sim.sim_messages import quaternion_matrix  # noqa: E402
 from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
 
@@ -63,7 +63,7 @@ MAX_SLOW = 1.15            # traversal time / (D_R / v): slower than this is wed
 __all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
            "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
            "kim_errors", "largest_turn", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run",
-           "roller_offsets", "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
+           "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
 
 
 def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:
@@ -249,7 +249,7 @@ def front_caster_yaws(world: SimWorld) -> np.ndarray:
 def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
     """(3,) rad, the front caster yaw that rolls each track along its path at orientation mu and arc length s
     (kinematics.roller_heading; 0 in a straight)."""
-    x = roller_offsets(world.robot)[-1]
+    x = world.robot.module.track.roller_offsets()[-1]
     sec = world.network.sections[world.network.section_index(min(max(s, 0.0), world.network.length))]
     if sec.kind != "bend":
         return np.zeros(3)

@@ -37,12 +37,13 @@ from paper_run import (
     paper_network,
     paper_robot,
     paper_run,
-    roller_offsets,
     section_mu,
     steady_section_speeds,
     theoretical_track_speeds,
     traversal_faults,
 )
+
+from mpc3_common.kinematics import contact_band_error
 
 STRAIGHT_TOL, BEND_TOL, MU_TOL_DEG = 1.0, 1.5, 2.0      # %, %, deg
 MU_STEP, MEMBER_MU_STEP, MEMBER_S_STEP = 15.0, 0.1, 1e-4  # deg, deg, m
@@ -96,7 +97,7 @@ class SectionVerdict:
 
     @property
     def error_band(self) -> np.ndarray:
-        return band_error(self.measured, self.kim, self.rigid)
+        return contact_band_error(self.measured, self.kim, self.rigid)
 
     @property
     def worst_track(self) -> int:
@@ -122,14 +123,6 @@ class MemberResult:
     @property
     def passed(self) -> bool:
         return not self.faults and all(s.passes(self.member.mu_deg) for s in self.sections)
-
-
-def band_error(measured: np.ndarray, law_a: np.ndarray, law_b: np.ndarray) -> np.ndarray:
-    """% off the band between two laws, per track: 0 inside it, else the distance to its nearer edge over that
-    edge (signed: positive above the band)."""
-    lo, hi = np.minimum(law_a, law_b), np.maximum(law_a, law_b)
-    return np.where(measured > hi, 100.0 * (measured - hi) / hi,
-                    np.where(measured < lo, 100.0 * (measured - lo) / lo, 0.0))
 
 
 def angle_difference(a_deg: float, b_deg: float) -> float:
@@ -158,7 +151,7 @@ def run_member(member: Member) -> MemberResult:
     out = MemberResult(member, traversal_faults(res, network, half), sim_time=res.sim_time,
                        wall_time=res.wall_time)
     mu = math.radians(member.mu_deg)
-    row = (roller_offsets(robot), robot.module.track.roller_radius)
+    row = robot.module.track.rigid_row()
     for idx, kind, measured, lo, hi in steady_section_speeds(res, network, half):
         mid = 0.5 * (lo + hi)
         kim = theoretical_track_speeds(network, mid, mu, V_MEAN)

@@ -11,16 +11,18 @@ from pathlib import Path
 import bagfactory as bf
 import numpy as np
 import pytest
-from kim_by_hand import PAPER_FILE, ground_law, kim, sections_by_hand
+from kim_by_hand import PAPER_FILE, ground_law, kim, pipe_radius, sections_by_hand
 
-from mpc3_common.config import load_network
+from mpc3_common.config import config_dir, load_network, load_robot
 from mpc3_common.geometry import PipeNetwork
+from mpc3_common.kinematics import contact_band_error, rigid_row_track_speeds
 from mpc3_monitor import analyze
 
 V = 0.05024                        # m/s, the paper's mean speed
 # The paper's bend speeds (mm/s) at v = 50.24 mm/s, R = 418.8 mm, r = 137.9 mm: A, B, C
 PAPER_NUMBERS = {0: (33.70, 58.51, 58.51), 30: (35.91, 64.57, 50.24), 60: (41.96, 66.78, 41.96)}
 SLIP_FACTOR = 1.03                 # track B turns 3 % faster than it rolls over the wall, in the bends only
+ROW = load_robot(config_dir() / "robot.yaml").module.track.rigid_row()
 
 
 @pytest.mark.parametrize("mu_deg", sorted(PAPER_NUMBERS))
@@ -64,3 +66,18 @@ def test_analyze_finds_the_ape_and_slip_that_were_put_in(tmp_path, mu_deg):
             assert float(row["slip_mean"]) == pytest.approx(expected_slip if slipping else 0.0, abs=0.01)
             assert float(row["sim_mean_mps"]) == pytest.approx(theory[i] * (SLIP_FACTOR if slipping else 1.0),
                                                               abs=1e-5), (label, track)
+            assert float(row["kim_error_pct"]) == pytest.approx(3.0 if slipping else 0.0, abs=0.01), (label, track)
+            # a constant speed: no spread, raw or smoothed
+            for key in ("std_mps", "smoothed_std_mps"):
+                assert float(row[key]) == pytest.approx(0.0, abs=1e-6), (label, track, key)
+            assert float(row["p05_mps"]) == pytest.approx(float(row["sim_mean_mps"]), abs=1e-6)
+            assert float(row["p95_mps"]) == pytest.approx(float(row["sim_mean_mps"]), abs=1e-6)
+            if sec["type"] == "bend":
+                rigid = rigid_row_track_speeds(V, sec["radius"], pipe_radius(), math.radians(mu_deg), *ROW,
+                                               math.radians(sec.get("plane_deg", 0.0)))
+                band = contact_band_error(float(row["sim_mean_mps"]), theory[i], rigid[i])
+                assert float(row["rigid_theory_mps"]) == pytest.approx(rigid[i], abs=1e-5), (label, track)
+                assert float(row["band_error_pct"]) == pytest.approx(float(band), abs=0.01), (label, track)
+        if sec["type"] == "bend":      # the slipping track is listed first
+            first = next(r for (section, _), r in rows.items() if section.split()[0] == label)
+            assert first["track"] == "track_b", label

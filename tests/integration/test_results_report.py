@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -14,6 +15,7 @@ from mpc3_bringup import results_report as rr
 from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
+from mpc3_monitor.sections import Spread
 
 V = 0.05024  # m/s
 RATE = 10.0  # Hz
@@ -112,11 +114,16 @@ def test_reproduction_table_holds_our_numbers_and_the_papers(runs, mu):
         if group == "bends":
             assert r[7] == f"{ref.ape:.1f}"
             lo, hi = ref.ranges[i]
-            assert r[9] == f"{lo * 1000:.2f} - {hi * 1000:.2f}"
+            assert r[12] == f"{lo * 1000:.2f} - {hi * 1000:.2f}"
             window = rr.group_stats(runs[[0.0, 30.0, 60.0].index(mu)].result, "bends").whole
             assert r[8] == f"{window.minimum[i] * 1000:.2f} - {window.maximum[i] * 1000:.2f}"
         else:
-            assert r[7] == f"< {paper.STRAIGHT_APE_BOUND:.1f}" and r[9] == "-"
+            assert r[7] == f"< {paper.STRAIGHT_APE_BOUND:.1f}" and r[12] == "-"
+        steady = rr.group_stats(runs[[0.0, 30.0, 60.0].index(mu)].result, group).steady
+        raw, smooth = steady.spreads["raw"], steady.spreads["smoothed"]
+        assert r[9] == f"{raw.std[i] * 1000:.2f}"
+        assert r[10] == f"{raw.p05[i] * 1000:.2f} - {raw.p95[i] * 1000:.2f}"
+        assert r[11] == f"{smooth.p05[i] * 1000:.2f} - {smooth.p95[i] * 1000:.2f}"
 
 
 def test_paper_reference_matches_the_paper():
@@ -153,7 +160,9 @@ def test_target_with_nan_ape_is_not_judged(runs):
     bends = rr.group_stats(run.result, "bends")
     nan3 = np.full(3, np.nan)
     nans = {k: nan3 for k in bends.steady.extras}
-    empty = type(bends.steady)(0, 0.0, nan3, nan3, nan3, nan3, nan3, nans, dict(nans))
+    empty = dataclasses.replace(bends.steady, samples=0, duration=0.0, mean=nan3, minimum=nan3, maximum=nan3,
+                                theory_mean=nan3, ape=nan3, extras=nans, extras_max=dict(nans),
+                                spreads={k: Spread(nan3, nan3, nan3) for k in bends.steady.spreads})
     stats = [type(bends)(st.label, st.kind, st.indices, empty, st.whole) if st.label == "bends" else st
              for st in run.result.stats]
     result = type(run.result)(**{**run.result.__dict__, "stats": stats})

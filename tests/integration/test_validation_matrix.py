@@ -1,5 +1,5 @@
 """The validation matrix's judgement (bench/validation_matrix.py) on numbers written here: the band between two
-laws, the orientation's wrap-around, the ensemble's spread, and the report's pass/fail and worst case."""
+the orientation's wrap-around, the ensemble's spread, and the report's pass/fail and worst case."""
 
 from __future__ import annotations
 
@@ -14,17 +14,9 @@ from validation_matrix import (
     SectionVerdict,
     all_members,
     angle_difference,
-    band_error,
     members_of,
     render,
 )
-
-
-def test_a_speed_between_the_two_laws_is_no_error_and_beyond_them_counts_from_the_nearer():
-    kim, rigid = np.array([0.040, 0.060, 0.050]), np.array([0.041, 0.059, 0.050])
-    measured = np.array([0.0405, 0.0606, 0.0495])
-    np.testing.assert_allclose(band_error(measured, kim, rigid), [0.0, 1.0, -1.0])
-    np.testing.assert_allclose(band_error(measured, rigid, kim), [0.0, 1.0, -1.0])     # either order
 
 
 @pytest.mark.parametrize(("a", "b", "d"), [(359.0, 1.0, -2.0), (1.0, 359.0, 2.0), (180.0, 0.0, 180.0),

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from mpc3_common.interfaces import TRACK_NAMES
-from mpc3_monitor.analysis.pipeline import BagResult
-from mpc3_monitor.analysis.tables import fmt, markdown_table, section_rows, summary_row
+from mpc3_monitor.analysis.pipeline import SMOOTHED, BagResult
+from mpc3_monitor.analysis.tables import SPEED_LEGEND, fmt, markdown_table, section_rows, speed_markdown, summary_row
 from mpc3_monitor.sections import compression_increase
 
 from . import paper_reference as paper
@@ -87,7 +87,8 @@ def reproduction_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
     """Per orientation, group and track: our mean, theory, APE and range beside the paper's (m/s, %).
 
     Ours: steady window means (whole body in the section); bend ranges over the whole window (the paper's
-    include the transitions), straight ranges over the steady window.
+    include the transitions), straight ranges over the steady window; the 5-95 % ranges over the steady window,
+    of the raw 30 Hz speeds and of the speeds smoothed (AnalysisOptions.smoothing).
     """
     rows = []
     for mu, run in _paper_runs(runs).items():
@@ -98,11 +99,15 @@ def reproduction_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
                 continue
             ref = paper.paper_row(mu, group)
             window = st.whole if group == "bends" else st.steady
+            raw, smooth = st.steady.spreads["raw"], st.steady.spreads[SMOOTHED]
             for i, track in enumerate(TRACK_NAMES):
                 rows.append({
                     "mu_deg": mu, "group": group, "track": track, "sim_mps": float(st.steady.mean[i]),
                     "theory_mps": float(st.steady.theory_mean[i]), "ape_pct": float(st.steady.ape[i]),
                     "range_mps": _nan_range(window.minimum[i], window.maximum[i]),
+                    "std_mps": float(raw.std[i]), "p05_p95_mps": _nan_range(raw.p05[i], raw.p95[i]),
+                    "smoothed_std_mps": float(smooth.std[i]),
+                    "smoothed_p05_p95_mps": _nan_range(smooth.p05[i], smooth.p95[i]),
                     "paper_theory_mps": ref.theory[i] if ref else math.nan,
                     "paper_sim_mps": ref.simulated[i] if ref else math.nan,
                     "paper_ape_pct": ref.ape if ref and ref.ape is not None else math.nan,
@@ -206,6 +211,11 @@ def drivetrain_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
     return out
 
 
+def _smoothing(run: ReportRun) -> str:
+    assert run.result is not None
+    return f"{run.result.options.smoothing:g} s"
+
+
 def _mu(mu: float) -> str:
     return f"mu = {mu:g} deg"
 
@@ -220,6 +230,7 @@ def findings(targets: Sequence[Mapping[str, Any]], drivetrains: Sequence[Mapping
     """Statements computed from the rows (each one only when its numbers exist); `measured`: target_rows at
     the measured orientation."""
     out: list[str] = []
+    out += range_findings(reproduction_rows(runs))
     for rows, what in ((targets, "Paper reproduction (3-OOD)"),
                        (measured, "The same at the measured orientation")):
         judged = [r for r in rows if r["passed"] is not None]
@@ -286,6 +297,29 @@ def findings(targets: Sequence[Mapping[str, Any]], drivetrains: Sequence[Mapping
         out.append("Runs failed or not analysed (see the run table): " + ", ".join(f"`{n}`" for n in failed_runs)
                    + ".")
     return out
+
+
+def range_widths(rows: Sequence[Mapping[str, Any]]) -> dict[str, float]:
+    """Mean width (m/s) of the paper's bend ranges and of each of ours over the same rows (those the paper gives a
+    range for): the whole-section min-max, the raw 5-95 % and the smoothed 5-95 % of the steady window."""
+    rows = [r for r in rows if r["paper_range_mps"] is not None and r["group"] == "bends"]
+    keys = {"paper": "paper_range_mps", "whole min-max": "range_mps", "raw 5-95 %": "p05_p95_mps",
+            "smoothed 5-95 %": "smoothed_p05_p95_mps"}
+    widths = {name: [r[key][1] - r[key][0] for r in rows] for name, key in keys.items()}
+    return {name: float(np.mean(w)) for name, w in widths.items() if w and np.all(np.isfinite(w))}
+
+
+def range_findings(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    """Which of our spreads compares with the paper's min-max ranges: the one closest in mean width."""
+    widths = range_widths(rows)
+    if "paper" not in widths or len(widths) < 2:
+        return []
+    ours = {name: w for name, w in widths.items() if name != "paper"}
+    closest = min(ours, key=lambda name: abs(ours[name] - widths["paper"]))
+    return [f"The paper's bend ranges are {fmt(widths['paper'], 1000, 1)} mm/s wide on average; ours over the same "
+            "rows: " + ", ".join(f"{name} {fmt(w, 1000, 1)} mm/s" for name, w in ours.items())
+            + f". The closest is our {closest}: the paper's traces look smoothed, without the tracks' "
+            "oscillation at the 30 Hz torque exchange that our raw samples carry."]
 
 
 def _cell(text: str) -> str:
@@ -371,7 +405,9 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
               "Ours: the mean track surface speed while the whole body is inside a section (steady window), "
               "against Kim et al.'s theory at our own v (the mean of the three track speeds), and the paper's "
               "theory and MSC Adams values. Min-max: the bends over the whole section (as the paper's ranges), "
-              "the straights over the steady window. Speeds in mm/s.", ""]
+              "the straights over the steady window. sd and 5-95 %: the spread over the steady window, of the raw "
+              "30 Hz samples and after a centred moving average (which of ours compares with the paper's "
+              "ranges: see the findings). Speeds in mm/s.", ""]
     repro = reproduction_rows(runs)
     paper_runs = _paper_runs(runs)
     if not repro:
@@ -382,9 +418,14 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
         body = [[r["group"], r["track"].removeprefix("track_").upper(), fmt(r["sim_mps"], 1000),
                  fmt(r["theory_mps"], 1000), fmt(r["paper_theory_mps"], 1000), fmt(r["paper_sim_mps"], 1000),
                  fmt(r["ape_pct"]), _paper_ape_text(r), _range_text(r["range_mps"]),
+                 fmt(r["std_mps"], 1000), _range_text(r["p05_p95_mps"]), _range_text(r["smoothed_p05_p95_mps"]),
                  _range_text(r["paper_range_mps"])] for r in rows]
         lines += [markdown_table(["group", "track", "ours", "theory (our v)", "paper theory", "paper sim",
-                                  "APE ours (%)", "APE paper (%)", "min-max ours", "min-max paper"], body), ""]
+                                  "APE ours (%)", "APE paper (%)", "min-max ours", "sd ours", "5-95 % ours",
+                                  f"5-95 % ours, {_smoothing(run)}", "min-max paper"], body), ""]
+        assert run.result is not None
+        lines += [f"Every section of this run, the worst track first. {SPEED_LEGEND}", "",
+                  speed_markdown(run.result), ""]
         for kind in RUN_FIGURES:
             fig = _figure(figures, f"{run.facts.name}_{kind}", f"{run.facts.name} {kind}")
             if fig:

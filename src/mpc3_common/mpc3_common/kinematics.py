@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     from .geometry import PipeNetwork
@@ -106,6 +107,18 @@ def rigid_row_track_speeds(v: float, bend_radius: float, pipe_radius: float, mu:
         radii.append(rho[gaps <= touch_tol].mean())
     radii_arr = np.array(radii)
     return 3.0 * float(v) * radii_arr / radii_arr.sum()
+
+
+def contact_band_error(measured: ArrayLike, kim: ArrayLike, rigid: ArrayLike) -> np.ndarray:
+    """% off the contact band, per track: the band runs between Kim's law (contact at the track's middle) and the
+    rigid-row law (contact under the touching rollers). A real track, its casters turning it toward Kim, rolls
+    somewhere between the two, so a speed inside the band is no error; outside it, the error is the distance to
+    the band's nearer edge over that edge (signed: positive above the band). NaN where an input is NaN."""
+    m, a, b = (np.asarray(x, dtype=float) for x in (measured, kim, rigid))
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(m > hi, 100.0 * (m - hi) / hi, np.where(m < lo, 100.0 * (m - lo) / lo, 0.0))
+    return np.where(np.isnan(m) | np.isnan(lo) | np.isnan(hi), np.nan, out)
 
 
 def theoretical_track_speeds(network: PipeNetwork, s: float, mu: float, v: float,

@@ -14,6 +14,7 @@ from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_common.interfaces import TRACK_NAMES
 from mpc3_common.kinematics import (
+    contact_band_error,
     kim_track_speeds,
     mean_track_speed,
     rigid_row_contacts,
@@ -201,3 +202,11 @@ def test_robot_path_length_paper():
         robot_path_length(net, -0.1)
     with pytest.raises(ValueError):
         robot_path_length(net, net.length)
+
+
+def test_a_speed_inside_the_contact_band_is_no_error_and_beyond_it_counts_from_the_nearer_edge():
+    kim, rigid = np.array([0.040, 0.060, 0.050]), np.array([0.041, 0.059, 0.050])
+    measured = np.array([0.0405, 0.0606, 0.0495])
+    np.testing.assert_allclose(contact_band_error(measured, kim, rigid), [0.0, 1.0, -1.0])
+    np.testing.assert_allclose(contact_band_error(measured, rigid, kim), [0.0, 1.0, -1.0])     # either order
+    assert np.isnan(contact_band_error([np.nan], [0.05], [0.05])).all()

@@ -14,7 +14,7 @@ Sign conventions (docs/ros_api.md, frame `track_X_contact`: x forward along the 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
@@ -145,17 +145,19 @@ def absolute_percentage_error(simulated: ArrayLike, theoretical: ArrayLike) -> F
         return np.where(th != 0.0, np.abs(sim - th) / np.abs(th) * 100.0, np.nan)
 
 
-def theoretical_speeds(network: Any, s: ArrayLike, mu: ArrayLike, v: ArrayLike) -> FloatArray:
-    """Kim et al. track speeds at arc length(s) `s` and orientation(s) `mu` for body speed(s) `v`: (..., 3).
+def theoretical_speeds(network: Any, s: ArrayLike, mu: ArrayLike, v: ArrayLike,
+                       rigid_row: tuple[Sequence[float], float] | None = None) -> FloatArray:
+    """Kim et al. track speeds at arc length(s) `s` and orientation(s) `mu` for body speed(s) `v`: (..., 3);
+    with `rigid_row` = (roller offsets, roller radius), the rigid-row law's in the bends instead.
 
-    Scalars give (3,); arrays of N samples give (N, 3). The law itself lives in mpc3_common.kinematics.
+    Scalars give (3,); arrays of N samples give (N, 3). The laws themselves live in mpc3_common.kinematics.
     """
     from mpc3_common.kinematics import theoretical_track_speeds
 
     s_a, mu_a, v_a = np.broadcast_arrays(_f(s), _f(mu), _f(v))
     if s_a.ndim == 0:
-        return _f(theoretical_track_speeds(network, float(s_a), float(mu_a), float(v_a)))
-    flat = [theoretical_track_speeds(network, float(si), float(mi), float(vi))
+        return _f(theoretical_track_speeds(network, float(s_a), float(mu_a), float(v_a), rigid_row))
+    flat = [theoretical_track_speeds(network, float(si), float(mi), float(vi), rigid_row)
             for si, mi, vi in zip(s_a.ravel(), mu_a.ravel(), v_a.ravel(), strict=True)]
     return _f(flat).reshape((*s_a.shape, 3))
 

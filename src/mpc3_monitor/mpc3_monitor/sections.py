@@ -82,6 +82,25 @@ def time_weights(t: ArrayLike) -> FloatArray:
 
 
 @dataclass(frozen=True)
+class Spread:
+    """How widely the three track speeds swing over a window: (3,) arrays in m/s (NaN where it is empty)."""
+
+    std: FloatArray  # time-weighted standard deviation about the window's mean
+    p05: FloatArray  # 5th percentile
+    p95: FloatArray  # 95th percentile
+
+
+def spread(x: FloatArray, w: FloatArray) -> Spread:
+    """Spread of the (M, 3) samples x with time weights w (M,)."""
+    if x.shape[0] == 0:
+        nan3 = np.full(x.shape[-1], np.nan)
+        return Spread(nan3, nan3.copy(), nan3.copy())
+    mean = np.average(x, axis=0, weights=w)
+    std = np.sqrt(np.average((x - mean) ** 2, axis=0, weights=w))
+    return Spread(std, np.percentile(x, 5.0, axis=0), np.percentile(x, 95.0, axis=0))
+
+
+@dataclass(frozen=True)
 class WindowStats:
     """Speeds of the three tracks over one window of samples; arrays are (3,) (NaN where the window is empty)."""
 
@@ -94,6 +113,8 @@ class WindowStats:
     ape: FloatArray  # %, of the means
     extras: dict[str, FloatArray] = field(default_factory=dict)  # time-weighted means of the extra series
     extras_max: dict[str, FloatArray] = field(default_factory=dict)  # maxima of the extra series
+    # "raw": of the speeds themselves; other keys: of the speed-like series window_stats was given to spread
+    spreads: dict[str, Spread] = field(default_factory=dict)
 
     @property
     def ape_mean(self) -> float:
@@ -102,14 +123,18 @@ class WindowStats:
 
 
 def window_stats(mask: BoolArray, weights: FloatArray, speed: FloatArray, theory: FloatArray,
-                 extras: Mapping[str, FloatArray] | None = None) -> WindowStats:
-    """Time-weighted mean, min, max of `speed` (N, 3) and mean of `theory` (N, 3) over the samples in `mask`."""
+                 extras: Mapping[str, FloatArray] | None = None,
+                 spread_of: Mapping[str, FloatArray] | None = None) -> WindowStats:
+    """Time-weighted mean, min, max and spread of `speed` (N, 3) and mean of `theory` (N, 3) over the samples in
+    `mask`; the means and maxima of `extras`, and the spreads of `spread_of` (other (N, 3) speed series, such as
+    the speeds smoothed)."""
     extras = extras or {}
+    series = {"raw": speed, **(spread_of or {})}
     idx = np.flatnonzero(mask)
     nan3 = np.full(speed.shape[-1], np.nan)
     if idx.size == 0:
         return WindowStats(0, 0.0, nan3, nan3, nan3, nan3, nan3, {k: nan3.copy() for k in extras},
-                           {k: nan3.copy() for k in extras})
+                           {k: nan3.copy() for k in extras}, {k: spread(v[idx], nan3[:0]) for k, v in series.items()})
     w = weights[idx]
     if w.sum() <= 0.0:
         w = np.ones_like(w)
@@ -123,6 +148,7 @@ def window_stats(mask: BoolArray, weights: FloatArray, speed: FloatArray, theory
         minimum=np.min(speed[idx], axis=0), maximum=np.max(speed[idx], axis=0), theory_mean=th_mean,
         ape=absolute_percentage_error(sim_mean, th_mean), extras={k: mean(v) for k, v in extras.items()},
         extras_max={k: np.max(v[idx], axis=0) for k, v in extras.items()},
+        spreads={k: spread(v[idx], w) for k, v in series.items()},
     )
 
 
@@ -142,26 +168,29 @@ class SectionStats:
 
 
 def _stats(label: str, kind: str, indices: Sequence[int], steady: BoolArray, whole: BoolArray,
-           weights: FloatArray, speed: FloatArray, theory: FloatArray,
-           extras: Mapping[str, FloatArray]) -> SectionStats:
-    return SectionStats(label, kind, tuple(indices), window_stats(steady, weights, speed, theory, extras),
-                        window_stats(whole, weights, speed, theory, extras))
+           weights: FloatArray, speed: FloatArray, theory: FloatArray, extras: Mapping[str, FloatArray],
+           spread_of: Mapping[str, FloatArray]) -> SectionStats:
+    return SectionStats(label, kind, tuple(indices), window_stats(steady, weights, speed, theory, extras, spread_of),
+                        window_stats(whole, weights, speed, theory, extras, spread_of))
 
 
 def section_statistics(t: ArrayLike, s: ArrayLike, speed: ArrayLike, theory: ArrayLike,
                        spans: Sequence[SectionSpan], robot_length: float, settle_margin: float = 0.0,
                        extras: Mapping[str, ArrayLike] | None = None,
-                       include: ArrayLike | None = None) -> list[SectionStats]:
+                       include: ArrayLike | None = None,
+                       spread_of: Mapping[str, ArrayLike] | None = None) -> list[SectionStats]:
     """One SectionStats per section, then one per kind present ("straights", then "bends").
 
     t, s: (N,); speed, theory: (N, 3) track speeds (m/s); extras: other (N, 3) series whose mean per window is
     wanted too (slip ratio, ground speed, spring compression, normal force ...); include: (N,) bool, the
-    samples that may enter any window (e.g. leave out the start-up before the robot is up to speed).
+    samples that may enter any window (e.g. leave out the start-up before the robot is up to speed); spread_of:
+    other (N, 3) speed series whose spread per window is wanted beside the speeds' own (WindowStats.spreads).
     """
     t_a, s_a = np.asarray(t, dtype=float), np.asarray(s, dtype=float)
     speed_a, theory_a = np.asarray(speed, dtype=float), np.asarray(theory, dtype=float)
     extras_a = {k: np.asarray(v, dtype=float) for k, v in (extras or {}).items()}
-    for name, a in (("speed", speed_a), ("theory", theory_a), *extras_a.items()):
+    spread_a = {k: np.asarray(v, dtype=float) for k, v in (spread_of or {}).items()}
+    for name, a in (("speed", speed_a), ("theory", theory_a), *extras_a.items(), *spread_a.items()):
         if a.shape[0] != t_a.shape[0]:
             raise ValueError(f"{name} has {a.shape[0]} samples, t has {t_a.shape[0]}")
     weights = time_weights(t_a)
@@ -174,14 +203,15 @@ def section_statistics(t: ArrayLike, s: ArrayLike, speed: ArrayLike, theory: Arr
         steady = steady_mask(s_a, span, robot_length, settle_margin) & allowed
         whole = whole_mask(s_a, span, last=k == len(spans) - 1) & allowed
         out.append(_stats(f"{span.index} {span.kind}", span.kind, [span.index], steady, whole, weights,
-                          speed_a, theory_a, extras_a))
+                          speed_a, theory_a, extras_a, spread_a))
         steady_by_kind[span.kind] = steady_by_kind.get(span.kind, np.zeros_like(steady)) | steady
         whole_by_kind[span.kind] = whole_by_kind.get(span.kind, np.zeros_like(whole)) | whole
         indices_by_kind.setdefault(span.kind, []).append(span.index)
     for kind in (STRAIGHT, BEND, *sorted(set(indices_by_kind) - {STRAIGHT, BEND})):
         if kind in indices_by_kind:
             out.append(_stats(GROUP_LABELS.get(kind, kind + "s"), kind, indices_by_kind[kind],
-                              steady_by_kind[kind], whole_by_kind[kind], weights, speed_a, theory_a, extras_a))
+                              steady_by_kind[kind], whole_by_kind[kind], weights, speed_a, theory_a, extras_a,
+                              spread_a))
     return out
 
 

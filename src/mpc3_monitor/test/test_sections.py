@@ -115,3 +115,22 @@ def test_shape_mismatch_is_an_error():
     with pytest.raises(ValueError, match="speed has 2 samples"):
         sx.section_statistics([0.0, 1.0, 2.0], [0.0, 1.0, 2.0], np.zeros((2, 3)), np.zeros((3, 3)),
                               [sx.SectionSpan(0, "straight", 0.0, 3.0)], 0.2)
+
+
+def test_the_spread_of_a_sine_and_of_its_smoothed_copy():
+    # 30 Hz samples of a 3.4 Hz swing of amplitude a about 50 mm/s: sd = a / sqrt(2), and the 5-95 % range is
+    # +-a sin(0.45 pi), as P(sin <= x) = 1/2 + asin(x) / pi
+    t = np.arange(0.0, 20.0, 1.0 / 30.0)
+    a = 0.006
+    speed = 0.05 + a * np.sin(2.0 * math.pi * 3.4 * t)[:, None] * np.array([1.0, 0.5, 0.0])
+    smooth = np.full_like(speed, 0.05)
+    w = sx.time_weights(t)
+    st = sx.window_stats(np.ones(t.size, bool), w, speed, speed, spread_of={"smoothed": smooth})
+    raw = st.spreads["raw"]
+    np.testing.assert_allclose(raw.std, [a / math.sqrt(2.0), 0.5 * a / math.sqrt(2.0), 0.0], rtol=0.02, atol=1e-12)
+    edge = a * math.sin(0.45 * math.pi)
+    np.testing.assert_allclose(raw.p95 - 0.05, [edge, edge / 2.0, 0.0], rtol=0.03, atol=1e-12)
+    np.testing.assert_allclose(0.05 - raw.p05, [edge, edge / 2.0, 0.0], rtol=0.03, atol=1e-12)
+    np.testing.assert_allclose(st.spreads["smoothed"].std, 0.0, atol=1e-12)
+    empty = sx.window_stats(np.zeros(t.size, bool), w, speed, speed, spread_of={"smoothed": smooth})
+    assert all(np.isnan(getattr(sp, k)).all() for sp in empty.spreads.values() for k in ("std", "p05", "p95"))

@@ -81,12 +81,6 @@ def module_angle(index: int) -> float:
     return index * 2.0 * math.pi / 3.0
 
 
-def roller_offsets(cfg: RobotConfig) -> list[float]:
-    """m, positions of the roller centres along the module x axis, centred on the tilt pivot."""
-    t = cfg.module.track
-    return [(k - (t.roller_count - 1) / 2.0) * t.roller_spacing for k in range(t.roller_count)]
-
-
 def pivot_roller(cfg: RobotConfig) -> int | None:
     """Index of the roller at the tilt pivot (the middle one of an odd row), which is the track's sprocket and
     turns on the drive joint; None for an even row. Merging the two is exact (one axle, one radius, geared 1:1)
@@ -186,7 +180,7 @@ def robot_urdf(cfg: RobotConfig) -> str:
         ri = t.roller_inertia
         yaw = t.roller_yaw
         yawed = yawed_rollers(cfg)
-        for k, x in enumerate(roller_offsets(cfg)):
+        for k, x in enumerate(cfg.module.track.roller_offsets()):
             mass = t.roller_mass + (yaw.fork_mass if yaw is not None and k not in yawed else 0.0)
             if k == mid:   # the sprocket: the drive joint carries this roller
                 body = _inertial(mass + t.sprocket_mass, (ri + si) / 2, (ri + si) / 2, ri + si)

@@ -25,7 +25,7 @@ from .caster_lever import slide_torque
 from .cornering import across_track, cornering_ratio, follow, roller_slip, slip_angle
 from .module_springs import module_spring_force, roller_yaw_torque, tilt_spring_torque
 from .pipe_mesh import DIAGONALS, wall_meshes
-from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, roller_offsets, yawed_rollers
+from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, yawed_rollers
 
 SEATING_SEARCH = 0.002   # m, how far from a roller _seat_modules looks for the wall
 RATIO_RESOLUTION = 0.01  # a roller's friction ratio across is sent to Bullet when it moved by more than 1 %
@@ -288,7 +288,7 @@ class SimWorld:
         self._yaw_links = []
         if yawed:
             # the belt couples its rollers' yaws: psi_k = psi_0 x_k / x_0 (a lateral bend, never a crab)
-            x = np.array(roller_offsets(self.robot))
+            x = np.array(self.robot.module.track.roller_offsets())
             n = len(yawed)
             for i in range(3):
                 row = self._yaws[i * n:(i + 1) * n]

@@ -111,6 +111,14 @@ class TrackConfig(StrictModel):
                 raise ValueError("middle_lateral_friction_ratio: an even row of rollers has no middle roller")
         return self
 
+    def roller_offsets(self) -> list[float]:
+        """m, positions of the roller centres along the module x axis, centred on the tilt pivot."""
+        return [(k - (self.roller_count - 1) / 2.0) * self.roller_spacing for k in range(self.roller_count)]
+
+    def rigid_row(self) -> tuple[list[float], float]:
+        """(roller offsets, roller radius): the row as kinematics.rigid_row_track_speeds takes it."""
+        return self.roller_offsets(), self.roller_radius
+
     def lateral_friction_ratios(self) -> list[float]:
         """Across/along friction ratio of each roller, rear to front, at insertion (with cornering: min_ratio,
         the ratio of a roller that rolls straight)."""

@@ -15,6 +15,8 @@ from .. import sections as sx
 from .bag_reader import AnalysisError, BagData, read_bag, truncated
 
 PAPER_ROBOT_LENGTH = 0.200  # m, L_R, used only when no robot config can be read
+RIGID_THEORY = "rigid_theory"  # the extra series of the rigid-row law's track speeds (m/s)
+SMOOTHED = "smoothed"  # the spread of the track speeds after the centred moving average of AnalysisOptions.smoothing
 
 
 @dataclass(frozen=True)
@@ -32,7 +34,7 @@ class AnalysisOptions:
     slip_threshold: float = 0.05  # |slip ratio| above it is slip / drag
     min_normal_force: float = 1.0  # N, below it a track has no contact
     running_fraction: float = 0.5  # samples with v below this fraction of the nominal speed are not analysed
-    smoothing: float = 0.5  # s, centred moving average of the track-mean speed used as v
+    smoothing: float = 0.5  # s, centred moving average of the track-mean speed used as v (and of the spread's)
     figures: bool = True
     progress: bool = False
     # end the analysis where the scenario runner stops a run: at the first sample past the far end, or at its stall
@@ -53,6 +55,8 @@ class RunParameters:
     speed: float | None  # m/s, None: from the track speeds
     sources: dict[str, str] = field(default_factory=dict)  # where each value came from
     scenario_config: Any | None = None  # mpc3_common.config.scenario.ScenarioConfig the bag names, if found
+    # (roller offsets m, roller radius m) of the robot's tracks for the rigid-row law; None: the band is Kim's alone
+    rigid_row: tuple[list[float], float] | None = None
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,7 @@ class BagResult:
     stats: list[sx.SectionStats]
     work: mt.SectionAccumulator
     traversal: Traversal
+    options: AnalysisOptions = AnalysisOptions()
     warnings: list[str] = field(default_factory=list)
     out_dir: Path | None = None
     files: list[Path] = field(default_factory=list)
@@ -189,11 +194,13 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
     try:
         robot = load_robot(resolve_config_path(robot_text))
         robot_length, sprocket = robot.body.length, 2.0 * robot.module.track.sprocket_radius
+        rigid_row: tuple[list[float], float] | None = robot.module.track.rigid_row()
         sources["robot"] = str(robot_text)
     except (ConfigError, FileNotFoundError) as exc:
-        robot_length, sprocket = PAPER_ROBOT_LENGTH, mt.SPROCKET_DIAMETER
+        robot_length, sprocket, rigid_row = PAPER_ROBOT_LENGTH, mt.SPROCKET_DIAMETER, None
         sources["robot"] = "paper values"
-        warnings.append(f"robot config unreadable ({str(exc).splitlines()[0]}): L_R = 0.200 m, D_s = 0.080 m")
+        warnings.append(f"robot config unreadable ({str(exc).splitlines()[0]}): L_R = 0.200 m, D_s = 0.080 m, "
+                        "no rigid-row law (the band is Kim's law alone)")
 
     speed = options.speed
     if speed is not None:
@@ -207,7 +214,8 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
         network_path=network_path, network=network, orientation=orientation, robot_length=robot_length,
         sprocket_diameter=sprocket, drivetrain=options_or(data.drivetrain or custom.get("mpc3.drivetrain"),
                                                           scenario.drivetrain if scenario else "unknown"),
-        scenario=scenario_name or bag.name, speed=speed, sources=sources, scenario_config=scenario)
+        scenario=scenario_name or bag.name, speed=speed, sources=sources, scenario_config=scenario,
+        rigid_row=rigid_row)
     return params, warnings
 
 
@@ -323,6 +331,8 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
         warnings.append("the tracks never reached speed: no sample is analysed")
     mu_theory = data.mu if params.orientation is None else np.full(t.shape, params.orientation)
     theory = mt.theoretical_speeds(network, s, mu_theory, speed_ref)
+    rigid_theory = (mt.theoretical_speeds(network, s, mu_theory, speed_ref, params.rigid_row)
+                    if params.rigid_row is not None else theory)
 
     rates = mt.contact_rates(data.sliding[..., 0], data.sliding[..., 1], data.force[..., 0], data.force[..., 1])
     # Once the body centre has left the far end the tracks spin in the open air: not slip in the pipe.
@@ -336,17 +346,19 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
         "drag_fraction": (state == mt.ContactState.DRAG).astype(float),
         "no_contact_fraction": (state == mt.ContactState.NO_CONTACT).astype(float),
         "compression": data.compression, "normal_force": tracks.normal_force,
-        "friction_power": tracks.friction_power,
+        "friction_power": tracks.friction_power, RIGID_THEORY: rigid_theory,
     }
+    smoothed = np.column_stack([moving_average(t, tracks.track_speed[:, i], options.smoothing) for i in range(3)])
     stats = sx.section_statistics(t, s, tracks.track_speed, theory, sx.section_spans(network),
-                                  params.robot_length, options.settle_margin, extras, include=running)
+                                  params.robot_length, options.settle_margin, extras, include=running,
+                                  spread_of={SMOOTHED: smoothed})
     traversal = _traversal(t, s, running, data.velocity, network, params.robot_length, nominal)
     if not traversal.completed:
         warnings.append(f"the robot did not reach the end of its path (s = {traversal.final_s:.3f} of "
                         f"{traversal.s_end:.3f} m)")
     return BagResult(path=data.path, params=params, data=data, t=t, section=section, mu_theory=mu_theory,
                      speed_ref=speed_ref, theory=theory, tracks=tracks, running=running, stats=stats, work=work,
-                     traversal=traversal, warnings=warnings)
+                     traversal=traversal, options=options, warnings=warnings)
 
 
 def analyze_bag(path: str | Path, options: AnalysisOptions = AnalysisOptions()) -> BagResult:

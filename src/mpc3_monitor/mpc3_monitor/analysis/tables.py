@@ -5,19 +5,23 @@ from __future__ import annotations
 import csv
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from mpc3_common.interfaces import TRACK_NAMES
+from mpc3_common.kinematics import contact_band_error
 
-from .pipeline import BagResult
+from .pipeline import RIGID_THEORY, SMOOTHED, BagResult
 
 # CSV columns (SI units, as the names say).
 SECTION_COLUMNS: tuple[str, ...] = (
     "bag", "drivetrain", "mu_deg", "section", "kind", "track", "steady_samples", "steady_duration_s",
-    "sim_mean_mps", "theory_mps", "ape_pct", "min_mps", "max_mps", "whole_mean_mps", "whole_theory_mps",
+    "sim_mean_mps", "theory_mps", "ape_pct", "kim_error_pct", "rigid_theory_mps", "rigid_error_pct",
+    "band_error_pct", "std_mps", "p05_mps", "p95_mps", "smoothed_std_mps", "smoothed_p05_mps", "smoothed_p95_mps",
+    "min_mps", "max_mps", "whole_mean_mps", "whole_theory_mps",
     "whole_ape_pct", "whole_min_mps", "whole_max_mps", "ground_mean_mps", "slip_mean", "slip_fraction",
     "drag_fraction", "skid_mean_mps", "slip_distance_m", "friction_work_j", "compression_mean_m",
     "normal_force_mean_n", "normal_force_max_n",
@@ -36,19 +40,58 @@ def mu_degrees(result: BagResult) -> float:
     return math.degrees(float(np.mean(result.mu_theory)))
 
 
+@dataclass(frozen=True)
+class SectionErrors:
+    """Signed % errors of a window's mean track speeds, (3,) each: from Kim's law, from the rigid-row law, and from
+    the band between them (kinematics.contact_band_error)."""
+
+    kim: np.ndarray
+    rigid: np.ndarray
+    band: np.ndarray
+
+
+def worst_first(kind: str, errors: SectionErrors) -> list[int]:
+    """Track indices, the worst first: by the distance from the contact band in a bend (then from Kim's law, so
+    that tracks inside the band come in the order of how far they are from it), from v in a straight; a track
+    without a steady window last."""
+    def badness(i: int) -> tuple[float, float]:
+        band, kim = abs(errors.band[i]), abs(errors.kim[i])
+        if not math.isfinite(kim):
+            return (math.inf, math.inf)
+        return (-band, -kim) if kind == "bend" else (-kim, 0.0)
+
+    return sorted(range(len(errors.kim)), key=badness)
+
+
+def section_errors(window: Any) -> SectionErrors:
+    """The errors of a WindowStats (a section's steady or whole window)."""
+    rigid = window.extras[RIGID_THEORY]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return SectionErrors(100.0 * (window.mean - window.theory_mean) / window.theory_mean,
+                             100.0 * (window.mean - rigid) / rigid,
+                             contact_band_error(window.mean, window.theory_mean, rigid))
+
+
 def section_rows(result: BagResult) -> list[dict[str, Any]]:
-    """One row per section and track, then per group (straights, bends) and track."""
+    """One row per section and track, then per group (straights, bends) and track; in each, the worst track
+    first (worst_first)."""
     rows: list[dict[str, Any]] = []
     mu = mu_degrees(result)
     for st in result.stats:
         totals = result.work.totals(list(st.indices))
         steady, whole = st.steady, st.whole
-        for i, track in enumerate(TRACK_NAMES):
+        errors = section_errors(steady)
+        raw, smooth = steady.spreads["raw"], steady.spreads[SMOOTHED]
+        for i in worst_first(st.kind, errors):
             rows.append({
                 "bag": result.name, "drivetrain": result.params.drivetrain, "mu_deg": mu, "section": st.label,
-                "kind": st.kind, "track": track, "steady_samples": steady.samples,
+                "kind": st.kind, "track": TRACK_NAMES[i], "steady_samples": steady.samples,
                 "steady_duration_s": steady.duration, "sim_mean_mps": steady.mean[i],
-                "theory_mps": steady.theory_mean[i], "ape_pct": steady.ape[i], "min_mps": steady.minimum[i],
+                "theory_mps": steady.theory_mean[i], "ape_pct": steady.ape[i], "kim_error_pct": errors.kim[i],
+                "rigid_theory_mps": steady.extras[RIGID_THEORY][i], "rigid_error_pct": errors.rigid[i],
+                "band_error_pct": errors.band[i], "std_mps": raw.std[i], "p05_mps": raw.p05[i],
+                "p95_mps": raw.p95[i], "smoothed_std_mps": smooth.std[i], "smoothed_p05_mps": smooth.p05[i],
+                "smoothed_p95_mps": smooth.p95[i], "min_mps": steady.minimum[i],
                 "max_mps": steady.maximum[i], "whole_mean_mps": whole.mean[i],
                 "whole_theory_mps": whole.theory_mean[i], "whole_ape_pct": whole.ape[i],
                 "whole_min_mps": whole.minimum[i], "whole_max_mps": whole.maximum[i],
@@ -130,23 +173,58 @@ def _range(lo: Any, hi: Any) -> str:
     return "-" if a == "-" else f"{a} - {b}"
 
 
-def section_markdown(result: BagResult) -> str:
-    """The paper-style table (mm/s, mm) with the straights/bends rows and the traversal line."""
-    header = ["section", "track", "sim (mm/s)", "theory (mm/s)", "APE (%)", "steady min-max (mm/s)",
-              "whole min-max (mm/s)", "slip ratio", "slip / drag (% of time)", "slip dist. (mm)",
-              "friction work (J)", "compression (mm)"]
+def _label(row: dict[str, Any]) -> str:
+    return f"**{row['section']}**" if row["section"] in ("straights", "bends") else row["section"]
+
+
+def _track(row: dict[str, Any]) -> str:
+    return row["track"].removeprefix("track_").upper()
+
+
+def _signed(value: Any) -> str:
+    text = fmt(value)
+    return text if text == "-" or text.startswith("-") else "+" + text
+
+
+def speed_markdown(result: BagResult) -> str:
+    """Every section, the worst track first, then the groups the paper quotes (mm/s, %): the mean against Kim's law,
+    the rigid-row law and the band between them, and the spread, raw and smoothed, over the steady window."""
+    smoothing = f"{result.options.smoothing:g} s"
+    header = ["section", "track", "sim (mm/s)", "Kim (mm/s)", "rigid row (mm/s)", "from Kim (%)",
+              "from rigid row (%)", "from band (%)", "sd (mm/s)", "5-95 % (mm/s)", f"sd {smoothing} (mm/s)",
+              f"5-95 % {smoothing} (mm/s)", "steady min-max (mm/s)", "whole min-max (mm/s)"]
     body = []
     for row in section_rows(result):
-        whole = _range(row["whole_min_mps"], row["whole_max_mps"]) if row["kind"] == "bend" else ""
+        bend = row["kind"] == "bend"
         body.append([
-            f"**{row['section']}**" if row["section"] in ("straights", "bends") else row["section"],
-            row["track"].removeprefix("track_").upper(), fmt(row["sim_mean_mps"], 1000), fmt(row["theory_mps"], 1000),
-            fmt(row["ape_pct"]), _range(row["min_mps"], row["max_mps"]), whole, fmt(row["slip_mean"], 1, 3),
-            f"{fmt(row['slip_fraction'], 100, 0)} / {fmt(row['drag_fraction'], 100, 0)}",
-            fmt(row["slip_distance_m"], 1000, 1), fmt(row["friction_work_j"], 1, 3),
-            fmt(row["compression_mean_m"], 1000),
+            _label(row), _track(row), fmt(row["sim_mean_mps"], 1000), fmt(row["theory_mps"], 1000),
+            fmt(row["rigid_theory_mps"], 1000) if bend else "", _signed(row["kim_error_pct"]),
+            _signed(row["rigid_error_pct"]) if bend else "", _signed(row["band_error_pct"]) if bend else "",
+            fmt(row["std_mps"], 1000), _range(row["p05_mps"], row["p95_mps"]), fmt(row["smoothed_std_mps"], 1000),
+            _range(row["smoothed_p05_mps"], row["smoothed_p95_mps"]), _range(row["min_mps"], row["max_mps"]),
+            _range(row["whole_min_mps"], row["whole_max_mps"]) if bend else "",
         ])
     return markdown_table(header, body)
+
+
+def contact_markdown(result: BagResult) -> str:
+    """Per section and track (the same order as speed_markdown): slip, drag, slip distance, friction work and the
+    springs' compression."""
+    header = ["section", "track", "slip ratio", "slip / drag (% of time)", "slip dist. (mm)", "friction work (J)",
+              "compression (mm)"]
+    body = [[_label(row), _track(row), fmt(row["slip_mean"], 1, 3),
+             f"{fmt(row['slip_fraction'], 100, 0)} / {fmt(row['drag_fraction'], 100, 0)}",
+             fmt(row["slip_distance_m"], 1000, 1), fmt(row["friction_work_j"], 1, 3),
+             fmt(row["compression_mean_m"], 1000)] for row in section_rows(result)]
+    return markdown_table(header, body)
+
+
+SPEED_LEGEND = (
+    "Means over each section's steady window (the whole body inside it), the worst track first: in a bend by its "
+    "distance from the band between Kim et al.'s law (contact at the track's middle) and the rigid-row law "
+    "(contact under the touching rollers), both at the run's orientation and v; a speed inside the band is no "
+    "error. sd and 5-95 %: the spread of the 30 Hz samples over the steady window, raw and after a centred moving "
+    "average; the bends' whole min-max includes the entry and exit.")
 
 
 def summary_markdown(result: BagResult) -> str:
@@ -172,7 +250,8 @@ def summary_markdown(result: BagResult) -> str:
 
 
 def bag_markdown(result: BagResult) -> str:
-    return f"# {result.name}\n\n{summary_markdown(result)}\n\n{section_markdown(result)}\n"
+    return (f"# {result.name}\n\n{summary_markdown(result)}\n\n## Track speeds\n\n{SPEED_LEGEND}\n\n"
+            f"{speed_markdown(result)}\n\n## Contact\n\n{contact_markdown(result)}\n")
 
 
 def write_tables(result: BagResult, out_dir: Path) -> list[Path]:
