@@ -10,7 +10,7 @@ from hypothesis import settings
 
 # The suite draws the same examples on every run, so CI can't go red by the luck of the draw; `make fuzz`
 # (profile "explore") draws new, many more, to look for what the fixed ones miss.
-settings.register_profile("ci", derandomize=True, print_blob=True)
+settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True)  # timing is no verdict here
 settings.register_profile("explore", max_examples=2000, deadline=None, print_blob=True)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 

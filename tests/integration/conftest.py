@@ -154,3 +154,20 @@ def send_command(send: Callable[[], None], diagnostics: list, spin: Callable[[fl
     else:
         publish_until(send, lambda: differential_got_a_command(diagnostics), 10.0, spin,
                       "the first motor command to reach the node")
+
+
+def set_node_parameter(node, spin: Callable[[float], None], target: str, name: str, value):
+    """Set one parameter of the node `target` (its fully qualified name) over its SetParameters service and return
+    the rcl_interfaces SetParametersResult. The request is sent again until answered (service_call.call_service):
+    a reply lost to the one-sided match of a fresh service client would otherwise hang the test."""
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    from mpc3_bringup.service_call import call_service
+
+    client = node.create_client(SetParameters, f"{target}/set_parameters")
+    try:
+        request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
+        return call_service(client, request, spin, timeout=20.0).results[0]
+    finally:
+        node.destroy_client(client)

@@ -10,8 +10,7 @@ from pathlib import Path
 import pytest
 from nodeproc import NodeProcess
 
-from conftest import publish_until, send_command, wait_for
-from mpc3_bringup.service_call import call_service
+from conftest import publish_until, send_command, set_node_parameter, wait_for
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "differential.yaml"
@@ -115,15 +114,7 @@ class Harness:
         raise AssertionError(f"not reached in {limit} steps: {what}")
 
     def set_parameter(self, name: str, value):
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
-        client = self.node.create_client(SetParameters, "/mpc3_differential/set_parameters")
-        try:
-            request = SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()])
-            return call_service(client, request, self.spin, timeout=20.0).results[0]
-        finally:
-            self.node.destroy_client(client)
+        return set_node_parameter(self.node, self.spin, "/mpc3_differential", name, value)
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -211,7 +202,9 @@ def test_mrinspect_gives_track_a_half_the_torque(node_env, tmp_path, harness):
 def test_bad_commands_and_joint_states_are_refused_and_the_node_keeps_running(node_env, tmp_path, harness):
     # servo_kii 0: a plain PI, whose torque stays put while the shaft is at the setpoint (the leaky second
     # integrator would still be working off the angle lost while the shaft ran up)
-    with start(node_env, tmp_path, side_gear_inertia=0.0, max_acceleration=1e6, servo_kii=0.0) as proc:
+    # command_timeout 0: no staleness (a loaded machine could make the last good command 2 s old mid-test)
+    with start(node_env, tmp_path, side_gear_inertia=0.0, max_acceleration=1e6, servo_kii=0.0,
+               command_timeout=0.0) as proc:
         harness.wait_connected()
         harness.command(W_IN)
         harness.run_until((0.0, 0.0, 0.0), lambda t, m: m.effort[0] > 0.0, "the command")
@@ -315,9 +308,14 @@ def test_a_progress_without_a_finite_s_is_ignored_by_predefined(node_env, tmp_pa
     with start(node_env, tmp_path, drivetrain="predefined") as proc:
         progress = harness.node.create_publisher(Float64MultiArray, "/mpc3/progress", 10)
         wait_for(lambda: progress.get_subscription_count() >= 1, 30.0, harness.spin, "the progress subscription")
-        for data in ([math.nan, 1.0, 0.0, 0.0, 0.0], []):           # NaN s, and no fields at all
-            progress.publish(Float64MultiArray(data=data))
-        wait_for(lambda: "without a finite s" in proc.log(), 10.0, harness.spin, "the progress warning")
+        # NaN s, and no fields at all; sent again until the node has them (a sample sent before the node's side
+        # of the match is complete is dropped: conftest.publish_until)
+        def publish_both() -> None:
+            for data in ([math.nan, 1.0, 0.0, 0.0, 0.0], []):
+                progress.publish(Float64MultiArray(data=data))
+
+        publish_until(publish_both, lambda: "without a finite s" in proc.log(), 10.0, harness.spin,
+                      "the progress warning")
         assert proc.proc.poll() is None
         assert proc.stop(signal.SIGTERM) == 0
         assert "Traceback" not in proc.log()

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 from nodeproc import NodeProcess
 
-from conftest import wait_for
+from conftest import set_node_parameter, wait_for
+from mpc3_common import interfaces as api
 
 REPO = Path(__file__).resolve().parents[2]
 PARAMS = REPO / "config" / "params" / "monitor.yaml"
@@ -150,7 +151,7 @@ class FakePeers:
         return all(self.recorder_value(f"{key} {topic}") == str(n) for topic, n in self.published.items())
 
     def flushed_at_least(self, n: int) -> bool:
-        flushed = self.recorder_value("flushed")
+        flushed = self.recorder_value(api.KEY_RECORDER_FLUSHED)
         return flushed is not None and int(flushed) >= n
 
     def close(self) -> None:
@@ -174,18 +175,9 @@ def start_monitor(node_env, tmp_path, bag: Path, **extra) -> NodeProcess:
 
 
 def set_parameters(peers: FakePeers, **values) -> list[bool]:
-    """Set the monitor's parameters one by one over its parameter services; whether each was accepted."""
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
-
-    client = AsyncParameterClient(peers.node, "mpc3_monitor")
-    wait_for(lambda: client.services_are_ready(), 20, peers.spin, "parameter services")
-    accepted = []
-    for name, value in values.items():
-        future = client.set_parameters([Parameter(name, value=value)])
-        wait_for(future.done, 20, peers.spin, f"set {name}")
-        accepted.append(future.result().results[0].successful)
-    return accepted
+    """Set the monitor's parameters one by one over its parameter service; whether each was accepted."""
+    return [set_node_parameter(peers.node, peers.spin, "/mpc3_monitor", name, value).successful
+            for name, value in values.items()]
 
 
 def read_counts(bag: Path) -> tuple[dict[str, int], dict[str, str]]:
@@ -201,7 +193,9 @@ def read_counts(bag: Path) -> tuple[dict[str, int], dict[str, str]]:
 
 def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
     bag = tmp_path / "bag"
-    with start_monitor(node_env, tmp_path, bag) as mon:
+    # the peers step only when this test steps them: a long peer timeout keeps a loaded machine's pause between two
+    # steps from making the sim an ERROR (test_peer_errors_stall_and_sigterm judges the timeout)
+    with start_monitor(node_env, tmp_path, bag, peer_timeout=30.0) as mon:
         wait_for(lambda: peers.matched() or mon.proc.poll() is not None, 30, peers.spin, "monitor subscriptions")
         assert mon.proc.poll() is None, mon.log()
         # rolling in the elbow at Kim's speeds: slip 0, theory = measured, all OK
@@ -229,8 +223,9 @@ def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
             peers.step(ground=(0.05, V, V), track=(0.08, V, V))
         wait_for(lambda: abs(peers.last_metric(0, "slip_ratio") - 0.375) < 1e-9, 20, peers.spin, "slip metric")
         assert peers.last_metric(0, "state") == 2.0  # ContactState.SLIP
-        wait_for(lambda: peers.level("track_a") == WARN, 20, peers.spin, "WARN on slip")
-        assert peers.level("track_b") == OK and peers.level("track_c") == OK
+        # one condition: a row that mixed this step's joint states with the last step's contacts could flag B a moment
+        wait_for(lambda: peers.level("track_a") == WARN and peers.level("track_b") == OK
+                 and peers.level("track_c") == OK, 20, peers.spin, "WARN on slip, on A only")
 
         # track B loses contact for 30 steps (0.125 s > debounce 0.05 s): ERROR on B
         for _ in range(30):

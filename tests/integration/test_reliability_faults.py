@@ -10,10 +10,12 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 from nodeproc import NodeProcess
 
 from conftest import wait_for
 from mpc3_bringup.ros2run import ros2_run_command
+from mpc3_common import interfaces as api
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
 
 REPO = Path(__file__).resolve().parents[2]
@@ -24,9 +26,10 @@ TORQUE_TIMEOUT = 0.1                # s wall, the sim's lockstep wait in these t
 PEER_TIMEOUT = 1.0                  # s wall, the monitor's liveness limit in these tests
 # the sim runs at its shipped rates here: one control step of sim time (ns)
 CONTROL_STEP_NS = round(1e9 / SIM_SPECS["control_rate_hz"].default)
-# A level start: in a vertical pipe a robot whose tracks go limp (zero torque) rolls down and out of the pipe
-# within the seconds these faults last.
-NETWORK = "networks/elbow_horizontal.yaml"
+# A long level pipe: in a vertical pipe a robot whose tracks go limp (zero torque) rolls down and out of the pipe
+# within the seconds these faults last, and a fast machine runs the lockstep sim at 7x real time or more: 6 m take
+# two minutes of sim time, longer than any of these tests waits.
+LEVEL_LENGTH = 6.0                  # m
 SIM_STATUS, MON_DIFF, MON_SIM, MON_REC = ("mpc3_sim: simulator", "mpc3_monitor: differential", "mpc3_monitor: sim",
                                          "mpc3_monitor: recorder")
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
@@ -36,9 +39,18 @@ BOOT = 90.0                         # s wall: starting nodes and building the wo
 pytestmark = pytest.mark.ros
 
 
+def level_network(tmp_path: Path) -> Path:
+    path = tmp_path / "long_level.yaml"
+    path.write_text(yaml.safe_dump({"network": {
+        "name": "long_level", "inner_radius": 0.1379,
+        "start": {"position": [0.0, 0.0, 0.1379], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
+        "sections": [{"type": "straight", "length": LEVEL_LENGTH}]}}))
+    return path
+
+
 def sim_node(env, tmp_path: Path, **parameters) -> NodeProcess:
     return NodeProcess("mpc3_sim", "sim_node", env, tmp_path, parameters={
-        "use_sim_time": False, "network_config": NETWORK, "mode": "lockstep",
+        "use_sim_time": False, "network_config": str(level_network(tmp_path)), "mode": "lockstep",
         "torque_timeout": TORQUE_TIMEOUT, **parameters})
 
 
@@ -83,6 +95,7 @@ class Probe:
         self.clock_ns = -1
         self.clock_msgs = 0
         self.track_effort: list[float] | None = None
+        self.was_driven = False        # some /joint_states since the last reset_driven() had every effort > 0
         self.track_speed: list[float] = [0.0, 0.0, 0.0]
         self.joint_states = 0
         self.status: dict[str, object] = {}
@@ -102,6 +115,7 @@ class Probe:
         if all(t in index for t in TRACKS) and len(msg.effort) == len(msg.name):
             self.track_effort = [msg.effort[index[t]] for t in TRACKS]
             self.track_speed = [msg.velocity[index[t]] for t in TRACKS]
+            self.was_driven = self.was_driven or self.driven()
         self.joint_states += 1
         if self.torque_pub is not None and self.wrong_stamps:
             reply = self.JointState(name=list(TRACKS), effort=[0.3] * 3, velocity=[0.0] * 3)
@@ -142,6 +156,9 @@ class Probe:
     def driven(self) -> bool:
         return self.track_effort is not None and all(e > 0.0 for e in self.track_effort)
 
+    def reset_driven(self) -> None:
+        self.track_effort, self.was_driven = None, False
+
     def rolling(self) -> bool:
         """Every track turns forward, and their mean is the commanded speed through the gears (k / j = 10)."""
         mean = sum(self.track_speed) / 3.0
@@ -168,9 +185,12 @@ def alive(*procs: NodeProcess) -> None:
 
 
 def wait_driven(probe: Probe, *procs: NodeProcess) -> None:
+    """Until the tracks were driven (every effort > 0: the spin-up) and the sim reports live torques. Not both at
+    one instant: on the level the torque that holds the speed is near zero, either sign, and the sim's diagnostics
+    come once a second, after a fast machine's spin-up is over."""
     def ready() -> bool:
         alive(*procs)
-        return probe.driven() and probe.value(SIM_STATUS, "torques_live") == "true"
+        return probe.was_driven and probe.value(SIM_STATUS, "torques_live") == "true"
     wait_for(ready, BOOT, probe.spin, "the sim's tracks to be driven by live torques")
 
 
@@ -206,7 +226,7 @@ def test_killed_differential_makes_the_tracks_limp_and_a_restart_resumes_the_run
         timeouts = int(probe.value(SIM_STATUS, "torque_timeouts"))
 
         # The differential comes back: torques flow again, the tracks are driven, everyone is OK again.
-        probe.track_effort = None
+        probe.reset_driven()
         with differential_node(node_env, tmp_path) as diff2:
             wait_driven(probe, mon, diff2, sim)
             probe.fresh(MON_DIFF, lambda p: p.level(MON_DIFF) == OK, "the monitor to see the differential again")
@@ -259,11 +279,11 @@ def test_sigkilled_monitor_leaves_a_bag_that_repair_makes_readable_up_to_the_las
             sim_node(node_env, tmp_path) as sim:
         wait_driven(probe, mon, diff, sim)
         # Let it record a while: the flushed count must pass a few hundred messages of the live run.
-        wait_for(lambda: int(probe.value(MON_REC, "flushed") or 0) >= 2000
+        wait_for(lambda: int(probe.value(MON_REC, api.KEY_RECORDER_FLUSHED) or 0) >= 2000
                  and all(int(probe.value(MON_REC, f"count {t}") or 0) > 0 for t in RECORDED), BOOT, probe.spin,
                  "the monitor to record every topic and flush 2000 messages")
         probe.fresh(MON_REC, lambda p: True, "one more recorder status")
-        flushed = int(probe.value(MON_REC, "flushed"))
+        flushed = int(probe.value(MON_REC, api.KEY_RECORDER_FLUSHED))
         written = int(probe.value(MON_REC, "messages"))
         mon.proc.send_signal(signal.SIGKILL)
         assert mon.proc.wait(10) == -signal.SIGKILL
@@ -351,7 +371,7 @@ def test_sim_exits_0_on_sigterm_while_stepping_with_every_topic_subscribed(node_
     codes = []
     with monitor_node(node_env, tmp_path, bag) as mon, differential_node(node_env, tmp_path) as diff:
         for _ in range(5):
-            probe.track_effort = None
+            probe.reset_driven()
             with sim_node(node_env, tmp_path) as sim:
                 wait_driven(probe, mon, diff, sim)
                 probe.clock_advances(100)

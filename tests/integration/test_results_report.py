@@ -264,3 +264,16 @@ def test_target_at_the_measured_orientation_follows_the_robots_roll(tmp_path, ne
     assert "### Target at the measured orientation" in text
     assert "mu = 30 deg: 35.00 deg" in text
     assert "The same at the measured orientation: 2 of 2 rows meet the target" in text
+
+
+def test_the_spread_closest_to_the_papers_ranges_is_named():
+    row = {"group": "bends", "paper_range_mps": (0.030, 0.037), "range_mps": (0.001, 0.071),
+           "p05_p95_mps": (0.024, 0.042), "smoothed_p05_p95_mps": (0.032, 0.035)}
+    widths = rr.range_widths([row, {**row, "group": "straights"}])
+    assert widths == pytest.approx({"paper": 0.007, "whole min-max": 0.070, "raw 5-95 %": 0.018,
+                                    "smoothed 5-95 %": 0.003})
+    [text] = rr.range_findings([row])
+    assert "The closest is our smoothed 5-95 %" in text
+    wide = {**row, "smoothed_p05_p95_mps": (0.0335, 0.0336), "p05_p95_mps": (0.030, 0.038)}
+    assert "The closest is our raw 5-95 %" in rr.range_findings([wide])[0]
+    assert rr.range_findings([{**row, "paper_range_mps": None}]) == []

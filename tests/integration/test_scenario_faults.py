@@ -60,6 +60,15 @@ class Kill:
     wall_s: float       # time.monotonic() when it was sent
 
 
+@dataclass(frozen=True)
+class RecorderReport:
+    wall_s: float       # time.monotonic() when the monitor's recorder status arrived
+    bag: str            # the part it records to
+    messages: int       # written so far
+    flushed: int        # of which on disk
+    joint_states: int   # /joint_states written so far
+
+
 class Killer:
     """Watches /clock from the test's own node (a thread) and sends each (sim time s, executable, signal) of a
     schedule to the runner's node process of that name once /clock has passed its time. It keeps the wall time
@@ -68,13 +77,16 @@ class Killer:
 
     def __init__(self, context, schedule: list[tuple[float, str, int]]):
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
         from rosgraph_msgs.msg import Clock
 
         self.node = rclpy.create_node("fault_injector", context=context)
         self.clock_ns = -1
         self.clock_walls: list[tuple[float, int]] = []      # (time.monotonic(), /clock ns) per /clock received
+        self.recorder_reports: list[RecorderReport] = []
         self.node.create_subscription(Clock, api.CLOCK, self._on_clock, 10)
+        self.node.create_subscription(DiagnosticArray, api.DIAGNOSTICS, self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self.pending = sorted(schedule)
@@ -85,6 +97,25 @@ class Killer:
     def _on_clock(self, msg) -> None:
         self.clock_ns = msg.clock.sec * 10**9 + msg.clock.nanosec
         self.clock_walls.append((time.monotonic(), self.clock_ns))
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name == api.RECORDER_STATUS:
+                values = {kv.key: kv.value for kv in status.values}
+                if api.KEY_RECORDER_FLUSHED in values:
+                    self.recorder_reports.append(RecorderReport(
+                        time.monotonic(), values[api.KEY_RECORDER_BAG], int(values[api.KEY_RECORDER_MESSAGES]),
+                        int(values[api.KEY_RECORDER_FLUSHED]),
+                        int(values.get(api.recorder_count_key(api.resolve(api.JOINT_STATES)), "0"))))
+
+    def durable_joint_states(self, before_wall_s: float) -> int:
+        """How many /joint_states the recorder had made durable in its first bag part by `before_wall_s`, from its
+        own reports: every message of a report is on disk once a later report's flushed count reaches it."""
+        reports = [r for r in self.recorder_reports if r.wall_s < before_wall_s]
+        first_part = [r for r in reports if r.bag == reports[0].bag] if reports else []
+        durable = [r.joint_states for k, r in enumerate(first_part)
+                   if any(later.flushed >= r.messages for later in first_part[k + 1:])]
+        return max(durable, default=0)
 
     def step_at(self, wall_s: float) -> int:
         """The control step /clock had reached at a wall time (0 before the first /clock)."""
@@ -180,10 +211,23 @@ def gap_blocks(gap: list[int]) -> list[tuple[int, int]]:
 
 
 DIED = re.compile(r"the monitor died \(exit code -?\d+\) at t = ([0-9.]+) s")
-# What a SIGKILLed monitor may not have flushed: what came after its last flush, one flush interval of wall time
+PAUSED = re.compile(r"the sim is (?:already )?paused at t = ([0-9.]+) s")
+EVENT = re.compile(f"(?:{DIED.pattern})|(?:{PAUSED.pattern})")
+# What a killed monitor may not have written: what came after its last flush, one flush interval of wall time
 # before the kill at most, plus what was still queued for its writer or late on its timer (the margin).
-UNFLUSHED_WALL_S = MONITOR_PARAMS["flush_interval"].default + 0.5
-DETECT_STEPS = 60       # control steps the sim may take between the monitor's exit and the runner's pause
+UNFLUSHED_WALL_S = MONITOR_PARAMS["flush_interval"].default + 2.0
+
+
+def pauses_after_deaths(err: str) -> list[tuple[int, int]]:
+    """(step at which the runner saw a monitor die, step at which it then paused the sim), from its messages."""
+    out, died = [], None
+    for match in EVENT.finditer(err):
+        if match.group(1) is not None:
+            died = step_of(float(match.group(1)))
+        elif died is not None:
+            out.append((died, step_of(float(match.group(2)))))
+            died = None
+    return out
 
 
 @pytest.mark.slow
@@ -213,12 +257,12 @@ def test_random_kills_in_the_paper_run_lose_nothing(tmp_path, node_env, rclpy_co
         assert result.stop_reason == "robot left the far end", result
     steps = control_steps(bag)
     assert steps and steps[0] == 0, "the bag does not start at the first control step"
-    deaths = [step_of(float(t)) for t in DIED.findall(err)]
+    deaths = pauses_after_deaths(err)
     windows = []                        # (first, last) control steps that may be missing, per monitor kill
     for kill in (k for k in killer.sent if k.executable == "monitor_node"):
-        later = [d for d in deaths if d >= step_of(kill.sim_s)]
+        later = [(died, paused) for died, paused in deaths if died >= step_of(kill.sim_s)]
         if later:
-            windows.append((killer.step_at(kill.wall_s - UNFLUSHED_WALL_S), min(later) + DETECT_STEPS))
+            windows.append((killer.step_at(kill.wall_s - UNFLUSHED_WALL_S), later[0][1] + 1))
     for first, last in gap_blocks(missing_steps(steps)):
         assert any(lo <= first and last <= hi for lo, hi in windows), \
             f"steps {first}..{last} missing, not where a monitor was down (windows {windows})"
@@ -248,15 +292,17 @@ def test_a_killed_monitor_is_restarted_and_the_bag_has_every_step_it_was_alive_f
     steps = control_steps(bag)
     gap = missing_steps(steps)
     kill = killer.sent[0]
-    killed_at, unflushed_from = step_of(kill.sim_s), killer.step_at(kill.wall_s - UNFLUSHED_WALL_S)
-    # The gap lies where the monitor was down: from its last flush (at most flush_interval of wall time before the
-    # kill) to the pause the runner puts the sim in; one block, none elsewhere.
-    print(f"killed at step {killed_at}, unflushed from step {unflushed_from} at the earliest; "
+    # The gap lies where the monitor was down: from the first step it had not made durable (by its own reports
+    # before the kill) to the step at which the runner paused the sim (it says where); one block, none elsewhere.
+    durable = killer.durable_joint_states(kill.wall_s)
+    [paused_at] = [step_of(float(t)) for t in PAUSED.findall(err)]
+    print(f"killed at step {step_of(kill.sim_s)}, {durable} steps durable, paused at step {paused_at}; "
           f"missing {gap[:3]}..{gap[-3:]} ({len(gap)})")
+    assert durable > 0, "no recorder report showed a flush before the kill"
     assert steps[0] == 0 and steps[-1] * CONTROL_STEP_NS > MONITOR_KILL_AT * 1e9
     if gap:
         assert gap == list(range(gap[0], gap[-1] + 1)), "more than one gap"
-        assert unflushed_from <= gap[0] and gap[-1] <= killed_at + DETECT_STEPS, (unflushed_from, killed_at, gap)
+        assert durable <= gap[0] and gap[-1] <= paused_at + 1, (durable, paused_at, gap[0], gap[-1])
     from rosbags.rosbag2 import Reader
 
     with Reader(bag) as reader:                               # the run facts survived the merge

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from nodeproc import NodeProcess
 
-from conftest import wait_for
+from conftest import set_node_parameter, wait_for
 from mpc3_bringup.service_call import call_service
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
 
@@ -192,6 +192,9 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
 
 
 def _run(node_env, tmp_path, rclpy_context, law, steps: int, **parameters):
+    """`steps` joint states of a lockstep sim answered by `law`; the wait for each reply is long (5 s of wall) so
+    that a loaded machine's late reply is no limp step."""
+    parameters.setdefault("torque_timeout", 5.0)
     with start_sim(node_env, tmp_path, start_paused=True, **parameters) as sim:
         r = Replier(rclpy_context, law=law)
         try:
@@ -386,19 +389,11 @@ def test_realtime_mode_applies_latest_torques(node_env, tmp_path, rclpy_context)
 
 
 def test_parameters_at_run_time(node_env, tmp_path, rclpy_context):
-    from rclpy.parameter import Parameter
-    from rclpy.parameter_client import AsyncParameterClient
-
     with start_sim(node_env, tmp_path) as sim:
         r = Replier(rclpy_context)
         try:
-            client = AsyncParameterClient(r.node, "mpc3_sim")
-            r.wait(lambda: client.services_are_ready(), what="parameter services")
-
             def set_one(name, value):
-                future = client.set_parameters([Parameter(name, value=value)])
-                r.wait(future.done, what=f"set {name}")
-                return future.result().results[0]
+                return set_node_parameter(r.node, r.spin, "/mpc3_sim", name, value)
 
             assert set_one("torque_timeout", 0.5).successful
             assert set_one("marker_rate_hz", 0.0).successful

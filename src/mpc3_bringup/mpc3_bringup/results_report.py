@@ -318,8 +318,7 @@ def range_findings(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     closest = min(ours, key=lambda name: abs(ours[name] - widths["paper"]))
     return [f"The paper's bend ranges are {fmt(widths['paper'], 1000, 1)} mm/s wide on average; ours over the same "
             "rows: " + ", ".join(f"{name} {fmt(w, 1000, 1)} mm/s" for name, w in ours.items())
-            + f". The closest is our {closest}: the paper's traces look smoothed, without the tracks' "
-            "oscillation at the 30 Hz torque exchange that our raw samples carry."]
+            + f". The closest is our {closest}: the paper's ranges compare with that, not with the others."]
 
 
 def _cell(text: str) -> str:

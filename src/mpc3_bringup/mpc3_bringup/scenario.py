@@ -62,7 +62,9 @@ def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> d
     robot = str(resolve_config_path(scenario.robot))
     sim = {
         "use_sim_time": False, "robot_config": robot, "network_config": network,
-        "orientation_deg": scenario.orientation_deg, **scenario.sim.node_parameters(),
+        "orientation_deg": scenario.orientation_deg,
+        **({} if scenario.sim.mode == "realtime" else {"torque_timeout": LOCKSTEP_TORQUE_TIMEOUT}),
+        **scenario.sim.node_parameters(),
         # The runner resumes the sim once the recorder subscribes to its topics, so the bag has the first step.
         "start_paused": True,
     }
@@ -92,6 +94,9 @@ RECORDER_STATUS = api.RECORDER_STATUS   # the monitor's diagnostics status with 
 SETTLE_TOPICS = (api.resolve(api.JOINT_STATES), api.resolve(api.PROGRESS))   # what the analysis reads every step of
 RECORDING_SETTLE_TIMEOUT = 15.0   # s wall: at the end, how long to wait for the recorder to have every step
 FIRST_COMMAND_RESEND = 1.0   # s wall between two sends of the first motor command until the differential reports it
+# The runner watches the differential (a dead one pauses the sim), so its lockstep sim waits longer for a late
+# torque reply than the node's own default: a loaded machine then steps no limp step, and a run repeats bit for bit.
+LOCKSTEP_TORQUE_TIMEOUT = 2.0   # s of wall time (a scenario's sim.torque_timeout overrides it)
 NODE_RESTARTS = 3     # a differential or monitor that dies is restarted this often per run (the sim paused meanwhile)
 REVIVE_TIMEOUT = 90.0  # s wall for a restarted node to come up (the recorder subscribed, the command taken)
 # Topics the recorder must have subscribed before the sim takes its first step.
@@ -197,7 +202,9 @@ def revive(commands: dict[str, list[str]], watcher, procs: dict, logs: dict[str,
         print(f"scenario: warning: the {name} died (exit code {procs[name].returncode}) at t = "
               f"{watcher.sim_time:.3f} s; restart {restarts[name]} of {NODE_RESTARTS}, the sim paused meanwhile",
               file=sys.stderr)
-    call_sim_service(watcher.node, watcher.spin_once, api.node_service(api.PAUSE_SERVICE, api.SIM_NODE), 30.0)
+    paused = call_sim_service(watcher.node, watcher.spin_once, api.node_service(api.PAUSE_SERVICE, api.SIM_NODE),
+                              30.0)
+    print(f"scenario: the sim is {paused}", file=sys.stderr)        # "paused at t = ... s": where the run resumes
     stale = recorder_subscriptions(watcher.node) if "monitor" in commands else frozenset()
     for name, command in commands.items():
         logs[name] = logs[name].with_name(f"{name}.{restarts[name]}.log")
@@ -231,14 +238,15 @@ def recorder_ready(node, topics: tuple[str, ...] = RECORDED_FIRST, stale: frozen
                for t in topics)
 
 
-def call_sim_service(node, spin, service: str, timeout: float) -> None:
+def call_sim_service(node, spin, service: str, timeout: float) -> str:
     """Call the sim's std_srvs/Trigger `service` (pause, resume: idempotent) from `node`, serving callbacks with
-    `spin(seconds)`; the request is sent again until answered (service_call.call_service)."""
+    `spin(seconds)`; the request is sent again until answered (service_call.call_service). Returns the reply's
+    message."""
     from std_srvs.srv import Trigger
 
     client = node.create_client(Trigger, service)
     try:
-        call_service(client, Trigger.Request(), spin, timeout)
+        return str(call_service(client, Trigger.Request(), spin, timeout).message)
     except ServiceCallError as error:
         raise ScenarioFailedError(str(error)) from None
     finally:
@@ -247,6 +255,7 @@ def call_sim_service(node, spin, service: str, timeout: float) -> None:
 
 def resume_sim(node, spin, timeout: float) -> None:
     call_sim_service(node, spin, api.node_service(api.RESUME_SERVICE, api.SIM_NODE), timeout)
+
 
 
 def recording_settled(reports: list[tuple[int, ...]], since: int) -> bool:

@@ -136,6 +136,9 @@ RECORDER_STATUS = MONITOR_STATUS_PREFIX + "recorder"
 KEY_COMMAND_AGE = "command age (s)"          # differential: "never" until the first motor command arrives
 COMMAND_AGE_NEVER = "never"
 KEY_LIMP_STEPS = "limp_steps"              # sim: control steps run with zero torque (no live reply)
+KEY_RECORDER_BAG = "bag"                   # recorder: the bag (part) it writes
+KEY_RECORDER_MESSAGES = "messages"         # recorder: messages written so far
+KEY_RECORDER_FLUSHED = "flushed"           # recorder: of those, on disk (written before the last flush)
 
 
 def recorder_count_key(topic: str) -> str:

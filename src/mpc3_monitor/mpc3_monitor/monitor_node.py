@@ -403,9 +403,9 @@ class MonitorNode(Node):
     def _recorder_status(self) -> DiagnosticStatus:
         if self.recorder is None:
             return self._status("recorder", OK, "not recording", {})
-        values: dict[str, object] = {"bag": str(self.recorder.path), "storage": self.recorder.storage,
-                                     "messages": self.recorder.message_count,
-                                     "flushed": self.recorder.flushed_count}
+        values: dict[str, object] = {api.KEY_RECORDER_BAG: str(self.recorder.path), "storage": self.recorder.storage,
+                                     api.KEY_RECORDER_MESSAGES: self.recorder.message_count,
+                                     api.KEY_RECORDER_FLUSHED: self.recorder.flushed_count}
         values.update({api.recorder_count_key(t): n for t, n in self.recorder.counts.items()})
         values.update({f"skipped {t}": why for t, why in self.skipped_topics.items()})
         if self.recorder_error:

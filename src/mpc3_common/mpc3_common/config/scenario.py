@@ -76,6 +76,7 @@ class SimSettings(StrictModel):
     physics_rate_hz: Positive | None = None
     control_rate_hz: Positive | None = None
     real_time_factor: Positive | None = None
+    torque_timeout: Positive | None = None   # s of wall time; None: the runner's LOCKSTEP_TORQUE_TIMEOUT
 
     @model_validator(mode="after")
     def _rates_divide(self) -> SimSettings:
