@@ -219,6 +219,15 @@ def revive(commands: dict[str, list[str]], watcher, procs: dict, logs: dict[str,
     watcher.stall.restart()
 
 
+def stalled_at_features(network, s: float, reach: float) -> str:
+    """' at <the wall features within `reach` m of s>', or '' when there are none: where a robot that stops in
+    front of an obstacle stopped."""
+    from mpc3_common.wall_features import feature_label
+
+    near = network.features_near(s, reach)
+    return " at " + ", ".join(f"the {feature_label(f)}" for f in near) if near else ""
+
+
 def bag_parts_dir(bag: Path) -> Path:
     """Where the parts of a bag go when its monitor is restarted mid-run (merged into `bag` at the end)."""
     return bag.with_name(f"{bag.name}_parts")
@@ -361,7 +370,7 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
     env["PYTHONUNBUFFERED"] = "1"
     log_dir.mkdir(parents=True, exist_ok=True)
     commands = node_commands(scenario, bag, env)
-    network = check_inputs(scenario)
+    network, robot = check_inputs(scenario)
     context = rclpy.Context()
     domain = int(env.get("ROS_DOMAIN_ID", "0"))
     with quick_discovery():         # this process's participant only: the nodes get `env`
@@ -432,7 +441,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 break
             if watcher.stalled_at is not None:
                 stall_t, stall_s, stall_section = watcher.stalled_at   # not the latest sample's
-                failure = (f"robot stalled: s = {stall_s:.3f} m (section {stall_section}) did not advance "
+                failure = (f"robot stalled{stalled_at_features(network, stall_s, robot.body.length)}: "
+                           f"s = {stall_s:.3f} m (section {stall_section}) did not advance "
                            f"{scenario.stop.stall_distance} m in {scenario.stop.stall_time} s of sim time "
                            f"(t = {stall_t:.2f} s)")
                 break
@@ -524,16 +534,16 @@ def apply_overrides(scenario: ScenarioConfig, drivetrain: str | None, orientatio
 
 
 def check_inputs(scenario: ScenarioConfig):
-    """The scenario's network (a PipeNetwork) once its network and robot files are valid and the robot fits the
-    pipe; ConfigError (file, key, reason) otherwise. Nothing is started."""
+    """The scenario's network (a PipeNetwork) and robot (a RobotConfig) once their files are valid and the robot
+    fits the pipe; ConfigError (file, key, reason) otherwise. Nothing is started."""
     from mpc3_common.config import load_network, load_robot
     from mpc3_common.config.fit import check_robot_fits
     from mpc3_common.geometry import PipeNetwork
 
     network_file, robot_file = resolve_config_path(scenario.network), resolve_config_path(scenario.robot)
-    network = PipeNetwork.from_config(load_network(network_file))
-    check_robot_fits(load_robot(robot_file), network.inner_radius, str(network_file), str(robot_file))
-    return network
+    network, robot = PipeNetwork.from_config(load_network(network_file)), load_robot(robot_file)
+    check_robot_fits(robot, network.inner_radius, str(network_file), str(robot_file))
+    return network, robot
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -564,7 +574,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
     scenario = load_scenario(scenario_path(args.scenario))
     scenario = apply_overrides(scenario, args.drivetrain, args.orientation_deg, args.max_sim_time)
-    network = check_inputs(scenario)
+    network, _ = check_inputs(scenario)
     if args.check:
         print(f"{scenario.name}: ok: network {scenario.network} ({network.length:.3f} m, {len(network.sections)}"
               f" sections), robot {scenario.robot}, orientation {scenario.orientation_deg:g} deg,"

@@ -4,6 +4,7 @@ Conventions (docs/configuration.md, "Conventions"): every centreline point has a
 frame (t, n, b), b = t x n. A straight keeps the frame; a bend of radius R, angle phi and plane theta turns toward
 d = cos(theta) n + sin(theta) b, with its centre of curvature at p + R d, and rotates the frame about its own axis
 t x d. Angles about the axis (track orientation mu, wall angles) are measured from n, right-handed about t.
+The wall is round at inner_radius except where a wall feature (wall_features) stands in from it.
 """
 
 from __future__ import annotations
@@ -15,9 +16,12 @@ from functools import cached_property
 from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from .wall_features import Deposit, Ovality, WallFeature, WeldBead, wall_radius
 
 if TYPE_CHECKING:
-    from .config.network import NetworkConfig
+    from .config.network import FeatureConfig, NetworkConfig
 
 _EPS = 1e-12
 
@@ -191,6 +195,15 @@ def start_frame(position: Sequence[float], direction: Sequence[float], normal: S
     return Frame(np.asarray(position, dtype=float), t, n, np.cross(t, n))
 
 
+def _feature(cfg: FeatureConfig) -> WallFeature:
+    if cfg.type == "weld_bead":
+        return WeldBead(cfg.s, cfg.height, cfg.width, cfg.name)
+    if cfg.type == "deposit":
+        return Deposit(cfg.s, math.radians(cfg.theta_deg), math.radians(cfg.angular_width_deg), cfg.height,
+                       cfg.length, cfg.name)
+    return Ovality(cfg.s, cfg.length, cfg.ratio, math.radians(cfg.axis_deg), cfg.transition, cfg.name)
+
+
 class PipeNetwork:
     """A chain of sections joined with continuous position and frame; s is the arc length from the start."""
 
@@ -201,6 +214,7 @@ class PipeNetwork:
         sections: Sequence[tuple[str, dict[str, float]]],
         friction_patches: Sequence[FrictionPatch] = (),
         name: str = "",
+        features: Sequence[WallFeature] = (),
     ):
         """Build from `(kind, params)` pairs: ("straight", {length}) or ("bend", {radius, angle, plane})."""
         if not sections:
@@ -228,6 +242,7 @@ class PipeNetwork:
         self.section_starts = np.array([sec.s_start for sec in built])
         self.length = float(s)
         self.friction_patches: list[FrictionPatch] = list(friction_patches)
+        self.features: list[WallFeature] = list(features)
 
     @classmethod
     def from_config(cls, cfg: NetworkConfig) -> PipeNetwork:
@@ -245,7 +260,7 @@ class PipeNetwork:
             for p in cfg.friction_patches
         ]
         start = start_frame(cfg.start.position, cfg.start.direction, cfg.start.normal)
-        return cls(cfg.inner_radius, start, sections, patches, cfg.name)
+        return cls(cfg.inner_radius, start, sections, patches, cfg.name, [_feature(f) for f in cfg.features])
 
     @property
     def start(self) -> Frame:
@@ -319,6 +334,15 @@ class PipeNetwork:
         """Point of the inner wall at arc length s and `angle` about the axis."""
         frame = self.frame_at(s)
         return frame.position + self.inner_radius * frame.radial(angle)
+
+    def wall_radius(self, s: ArrayLike, angle: ArrayLike) -> np.ndarray:
+        """m, the wall's distance from the centreline at arc length(s) s and angle(s) about the axis: the inner
+        radius less the wall features' depth there (wall_features)."""
+        return wall_radius(self.features, s, angle, self.inner_radius)
+
+    def features_near(self, s: float, reach: float) -> list[WallFeature]:
+        """The wall features whose extent along the pipe comes within `reach` m of arc length s."""
+        return [f for f in self.features if f.span[0] - reach <= s <= f.span[1] + reach]
 
     def friction_at(self, s: float, angle: float) -> float | None:
         """Friction coefficient of the patch covering the wall at (s, angle), or None (the default wall)."""

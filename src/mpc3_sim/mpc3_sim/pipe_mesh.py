@@ -2,8 +2,10 @@
 
 Each ring is a regular polygon of `facets` sides in the cross-section plane (vertex k at angle 2 pi k / facets from
 n, right-handed about t). The vertices sit at r / cos(pi / facets) so that every flat facet lies at the inner
-radius r: a sphere touching a facet touches it at distance r from the axis. Rings every `max_step` m in straights
-and every `max_bend_angle` rad (or `max_step`, whichever is finer) in bends; section boundaries are rings. Normals
+radius r: a sphere touching a facet touches it at distance r from the axis. Where a wall feature stands in, r is
+the wall's radius at the vertex (PipeNetwork.wall_radius). Rings every `max_step` m in straights and every
+`max_bend_angle` rad (or `max_step`, whichever is finer) in bends, finer across features; section boundaries are
+rings. Normals
 (right-hand winding) point into the pipe, toward the axis. The entry and the exit are open.
 """
 
@@ -15,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mpc3_common.geometry import PipeNetwork
+from mpc3_common.wall_features import Ovality, WallFeature
 
 
 @dataclass(frozen=True)
@@ -26,9 +29,21 @@ class WallMesh:
     friction: float | None
 
 
+FEATURE_RINGS = 16      # rings at least across a bead's or deposit's foot-to-foot extent (and 4 per ovality ramp)
+
+
+def feature_ring_step(feature: WallFeature) -> tuple[float, float, float]:
+    """(from s, to s, ring step) that resolves a wall feature's profile."""
+    lo, hi = feature.span
+    if isinstance(feature, Ovality):
+        return lo, hi, feature.transition / 4.0 if feature.transition > 0.0 else hi - lo
+    return lo, hi, (hi - lo) / FEATURE_RINGS
+
+
 def ring_arc_lengths(network: PipeNetwork, max_step: float = 0.02,
                      max_bend_angle: float = math.radians(2.0)) -> np.ndarray:
-    """Arc lengths of the rings: every section boundary, then evenly spaced no wider than the section's step."""
+    """Arc lengths of the rings: every section boundary, then evenly spaced no wider than the section's step,
+    and finer across the wall features (feature_ring_step)."""
     if not (max_step > 0.0 and max_bend_angle > 0.0):
         raise ValueError("max_step and max_bend_angle must be > 0")
     parts = []
@@ -36,18 +51,32 @@ def ring_arc_lengths(network: PipeNetwork, max_step: float = 0.02,
         step = max_step if sec.kind == "straight" else min(max_step, sec.radius * max_bend_angle)
         n = max(1, math.ceil(sec.length / step - 1e-9))
         parts.append(sec.s_start + np.linspace(0.0, sec.length, n + 1)[:-1])
-    return np.concatenate([*parts, [network.length]])
+    regular = np.concatenate([*parts, [network.length]])
+    extra = []
+    for feature in network.features:
+        lo, hi, step = feature_ring_step(feature)
+        lo, hi = max(lo, 0.0), min(hi, network.length)
+        if hi > lo and step < max_step:
+            extra.append(np.linspace(lo, hi, math.ceil((hi - lo) / step - 1e-9) + 1))
+    if not extra:
+        return regular
+    # a feature's ring within a micrometre of a regular one (a section boundary) would make needle triangles
+    fine = np.unique(np.concatenate(extra))
+    i = np.clip(np.searchsorted(regular, fine), 1, len(regular) - 1)
+    apart = np.minimum(np.abs(fine - regular[i - 1]), np.abs(fine - regular[i])) > 1e-6
+    merged = np.unique(np.concatenate([regular, fine[apart]]))
+    return merged[np.concatenate([[True], np.diff(merged) > 1e-6])]
 
 
 def ring_vertices(network: PipeNetwork, s_values: np.ndarray, facets: int) -> np.ndarray:
-    """(rings, facets, 3) vertex positions."""
-    rho = network.inner_radius / math.cos(math.pi / facets)
+    """(rings, facets, 3) vertex positions, each at the wall's radius there (network.wall_radius)."""
     phi = 2.0 * math.pi * np.arange(facets) / facets
     c, s = np.cos(phi), np.sin(phi)
+    rho = network.wall_radius(np.asarray(s_values, dtype=float)[:, None], phi[None, :]) / math.cos(math.pi / facets)
     out = np.empty((len(s_values), facets, 3))
     for j, sv in enumerate(s_values):
         f = network.frame_at(float(sv))
-        out[j] = f.position + rho * (c[:, None] * f.normal + s[:, None] * f.binormal)
+        out[j] = f.position + rho[j][:, None] * (c[:, None] * f.normal + s[:, None] * f.binormal)
     return out
 
 

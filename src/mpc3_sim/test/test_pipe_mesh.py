@@ -107,3 +107,33 @@ def test_both_splits_cover_the_same_quads_with_normals_to_the_axis(paper):
         assert len(tris) == 2 * 16 * (len(ring_arc_lengths(paper)) - 1)
     with pytest.raises(ValueError):
         wall_mesh(paper, diagonals="diagonal")
+
+
+def _bead_network(features: list) -> PipeNetwork:
+    from mpc3_common.config import NetworkConfig
+
+    return PipeNetwork.from_config(NetworkConfig.model_validate({
+        "name": "bead", "inner_radius": 0.1379, "sections": [{"type": "straight", "length": 0.5}],
+        "features": features}))
+
+
+def test_the_mesh_follows_a_weld_bead_and_a_deposit():
+    bead = {"type": "weld_bead", "s": 0.2, "height": 0.003, "width": 0.012}
+    deposit = {"type": "deposit", "s": 0.35, "theta_deg": 90.0, "angular_width_deg": 60.0, "height": 0.004,
+               "length": 0.04}
+    net, facets = _bead_network([bead, deposit]), 48
+    s = ring_arc_lengths(net)
+    across = s[(s >= 0.194 - 1e-12) & (s <= 0.206 + 1e-12)]
+    assert len(across) >= 17 and 0.2 in np.round(across, 12)                 # 16 steps across its feet
+    round_rings = ring_arc_lengths(_bead_network([]))
+    assert set(np.round(round_rings, 12)) <= set(np.round(s, 12))           # the regular rings stay
+    v, _ = wall_mesh(net, facets=facets)
+    rings = v.reshape(len(s), facets, 3)
+    radial = np.hypot(rings[..., 0], rings[..., 1]) * math.cos(math.pi / facets)   # the pipe runs along z
+    crest = int(np.argmin(np.abs(s - 0.2)))
+    np.testing.assert_allclose(radial[crest], 0.1379 - 0.003, atol=1e-12)
+    top = int(np.argmin(np.abs(s - 0.35)))
+    k90 = facets // 4                                                        # vertex k at 2 pi k / facets from n
+    assert radial[top, k90] == pytest.approx(0.1379 - 0.004, abs=1e-12)
+    assert radial[top, 3 * k90] == pytest.approx(0.1379, abs=1e-12)
+    assert np.allclose(radial[np.abs(s - 0.1) < 0.05], 0.1379, atol=1e-12)

@@ -92,6 +92,47 @@ class FrictionPatchConfig(StrictModel):
         return v
 
 
+MAX_WELD_BEAD_HEIGHT = 0.006     # m, the tallest girth-weld cap the schema takes (caps run 1-6 mm)
+MAX_OVALITY_RATIO = 1.3          # largest over smallest diameter; beyond it a pipe is crushed, not oval
+
+
+class WeldBeadConfig(StrictModel):
+    """A girth-weld bead all round the wall (wall_features.WeldBead)."""
+
+    type: Literal["weld_bead"]
+    s: NonNegative                                              # m, arc length of the crest
+    height: Annotated[NonNegative, Field(le=MAX_WELD_BEAD_HEIGHT)]  # m
+    width: Annotated[Length, Field(le=0.1)]                     # m, foot to foot
+    name: str = ""
+
+
+class DepositConfig(StrictModel):
+    """A local bump on the wall (wall_features.Deposit); theta_deg measured like mu, from the frame's n."""
+
+    type: Literal["deposit"]
+    s: NonNegative                                              # m, arc length of its middle
+    theta_deg: Finite
+    angular_width_deg: Annotated[Positive, Field(le=360.0)]     # foot to foot
+    height: Length                                              # m
+    length: Annotated[Length, Field(le=MAX_LENGTH)]             # m, foot to foot
+    name: str = ""
+
+
+class OvalityConfig(StrictModel):
+    """An out-of-round stretch (wall_features.Ovality)."""
+
+    type: Literal["ovality"]
+    s: NonNegative                                              # m, where it begins
+    length: Annotated[Length, Field(le=MAX_LENGTH)]             # m
+    ratio: Annotated[float, Field(ge=1.0, le=MAX_OVALITY_RATIO, allow_inf_nan=False, strict=False)]
+    axis_deg: Finite = 0.0                                      # the largest diameter's direction, like mu
+    transition: NonNegative = 0.05                              # m, blend in and out at both ends
+    name: str = ""
+
+
+FeatureConfig = Annotated[WeldBeadConfig | DepositConfig | OvalityConfig, Field(discriminator="type")]
+
+
 class NetworkConfig(StrictModel):
     name: Annotated[str, Field(min_length=1)]
     # m, the pipe's inner radius = track contact radius r
@@ -99,12 +140,37 @@ class NetworkConfig(StrictModel):
     start: StartConfig = StartConfig()
     sections: Annotated[list[SectionConfig], Field(min_length=1, max_length=MAX_SECTIONS)]
     friction_patches: list[FrictionPatchConfig] = Field(default_factory=list)
+    features: list[FeatureConfig] = Field(default_factory=list)
 
 
 ROOT_KEY = "network"
 
 # Pydantic puts the discriminator's tag into the location (sections.1.bend.radius); the user's file has none.
-_TAG_IN_KEY = re.compile(r"(sections\[\d+\])\.(?:straight|bend)\b")
+_TAG_IN_KEY = re.compile(r"((?:sections|features)\[\d+\])\.(?:straight|bend|weld_bead|deposit|ovality)\b")
+
+
+def feature_problems(cfg: NetworkConfig, total: float) -> list[ConfigProblem]:
+    """Every feature inside the network, and none closing more than half the bore (the robot's own travel is
+    judged against the robot, where both are known)."""
+    problems: list[ConfigProblem] = []
+    r = cfg.inner_radius
+    for k, f in enumerate(cfg.features):
+        key = f"{ROOT_KEY}.features[{k}]"
+        lo, hi = (f.s, f.s + f.length) if f.type == "ovality" else (f.s - _extent(f) / 2.0, f.s + _extent(f) / 2.0)
+        if lo < 0.0 or hi > total:
+            problems.append(ConfigProblem(f"{key}.s", f"the {f.type} spans s = {lo:.4f} .. {hi:.4f} m, outside the "
+                                                      f"network's 0 .. {total:.4f} m"))
+        if f.type == "ovality" and 2.0 * f.transition > f.length:
+            problems.append(ConfigProblem(f"{key}.transition", f"two transitions of {f.transition:g} m do not fit "
+                                                               f"in the stretch's length {f.length:g} m"))
+        if f.type != "ovality" and f.height > r / 2.0:
+            problems.append(ConfigProblem(f"{key}.height", f"{f.height:g} m closes more than half the bore "
+                                                           f"(inner_radius {r:g} m)"))
+    return problems
+
+
+def _extent(f: WeldBeadConfig | DepositConfig) -> float:
+    return f.width if f.type == "weld_bead" else f.length
 
 
 def network_problems(cfg: NetworkConfig) -> list[ConfigProblem]:
@@ -128,6 +194,7 @@ def network_problems(cfg: NetworkConfig) -> list[ConfigProblem]:
                 f"{ROOT_KEY}.friction_patches[{k}].section",
                 f"no section {patch.section}: the network has sections 0..{len(cfg.sections) - 1}",
             ))
+    problems += feature_problems(cfg, total)
     if problems:
         return problems  # a folded bend makes the intersection test meaningless
     from ..geometry import PipeNetwork  # geometry imports nothing from here at run time; keep the layers apart
