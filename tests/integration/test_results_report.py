@@ -277,3 +277,32 @@ def test_the_spread_closest_to_the_papers_ranges_is_named():
     wide = {**row, "smoothed_p05_p95_mps": (0.0335, 0.0336), "p05_p95_mps": (0.030, 0.038)}
     assert "The closest is our raw 5-95 %" in rr.range_findings([wide])[0]
     assert rr.range_findings([{**row, "paper_range_mps": None}]) == []
+
+
+def test_the_obstacles_table_has_a_row_per_feature_and_drivetrain(runs):
+    from types import SimpleNamespace
+
+    from mpc3_monitor.analysis.obstacles import FeatureCrossing
+
+    def crossing(label: str, passed: bool) -> FeatureCrossing:
+        return FeatureCrossing(label, "weld_bead", 0.4, 0.6, True, passed, np.array([0.003, 0.0028, np.nan]),
+                               np.array([0.001, 0.002, 0.0029]), np.radians([1.0, 2.5, 0.5]),
+                               np.array([50.0, 40.0, 45.0]), np.array([0.010, 0.002, 0.0]),
+                               np.array([0.01, 0.02, 0.03]), np.array([0.1, 0.2, 0.3]), 0.25)
+
+    def obstacle_run(name: str, drivetrain: str, crossings: list) -> rr.ReportRun:
+        facts = rr.RunFacts(name=name, family=rr.OBSTACLE_FAMILY, scenario="weld_bead_mu0", drivetrain=drivetrain,
+                            orientation_deg=0.0, bag=Path(name), ok=True)
+        return rr.ReportRun(facts, SimpleNamespace(crossings=crossings))
+
+    extra = [obstacle_run("wb_ood3", "ood3", [crossing("weld_bead 'j1' at s = 0.500 m", True)]),
+             obstacle_run("wb_rigid", "rigid", [crossing("weld_bead 'j1' at s = 0.500 m", False)])]
+    rows = rr.obstacle_rows([*runs, *extra])
+    assert [(r["run"], r["verdict"]) for r in rows] == [("wb_ood3", "passed"), ("wb_rigid", "stopped")]
+    assert rows[0]["front_rise_m"] == pytest.approx(0.003) and rows[0]["rear_rise_m"] == pytest.approx(0.0029)
+    assert rows[0]["slip_distance_m"] == pytest.approx(0.06) and rows[0]["friction_work_j"] == pytest.approx(0.6)
+    md = "\n".join(rr._obstacle_section([*runs, *extra], {}))
+    table = _table_after(md, "### `rigid`")
+    assert table == [["weld_bead_mu0", "0", "weld_bead 'j1' at s = 0.500 m", "stopped", "3.00", "2.90", "2.50",
+                      "10.0 / 2.0 / 0.0", "60.0", "0.600", "0.250"]]
+    assert rr._obstacle_section(runs, {}) == []          # no obstacle run, no section

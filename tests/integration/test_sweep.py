@@ -25,7 +25,11 @@ def _jobs(tmp_path: Path, **kwargs) -> list[sweep.Job]:
 
 def test_default_matrix_covers_every_drivetrain_orientation_and_the_low_friction_scenario(tmp_path):
     jobs = _jobs(tmp_path)
-    assert len(jobs) == 4 * 3 + 4
+    assert len(jobs) == 4 * 3 + 4 + 4 * len(sweep.OBSTACLE_SCENARIOS)
+    assert len(jobs) <= len(sweep.RANGES["sweep"])          # one ROS domain per run
+    obstacles = [(j.scenario, j.drivetrain, j.orientation_deg) for j in jobs if j.family == "obstacles"]
+    assert sorted(obstacles) == sorted((sc, d, 60.0 if sc in ("weld_bead_mu60", "deposit_between_tracks") else 0.0)
+                                       for sc in sweep.OBSTACLE_SCENARIOS for d in sweep.DRIVETRAINS)
     paper = [(j.drivetrain, j.orientation_deg) for j in jobs if j.family == "paper"]
     assert sorted(paper) == sorted((d, mu) for d in sweep.DRIVETRAINS for mu in (0.0, 30.0, 60.0))
     low = [j for j in jobs if j.family == "low_friction"]
@@ -48,7 +52,7 @@ def test_domain_ids_are_base_plus_index(tmp_path):
 
 
 def test_an_orientation_without_its_own_scenario_overrides_paper_mu0(tmp_path):
-    (job,) = _jobs(tmp_path, drivetrains=["rigid"], orientations=[45.0], low_friction=False)
+    (job,) = _jobs(tmp_path, drivetrains=["rigid"], orientations=[45.0], low_friction=False, obstacles=False)
     assert job.scenario == "paper_mu0" and job.orientation_override and job.name == "paper_mu45_rigid"
     argv = sweep.scenario_argv("/x/scenario", job, 6.0)
     assert argv[:2] == ["/x/scenario", "paper_mu0"]
@@ -57,7 +61,7 @@ def test_an_orientation_without_its_own_scenario_overrides_paper_mu0(tmp_path):
     assert argv[argv.index("--bag") + 1] == str(job.bag)
     assert argv[argv.index("--max-sim-time") + 1] == "6"
     assert "--no-analysis" in argv and "--quiet" in argv
-    (plain,) = _jobs(tmp_path, drivetrains=["ood3"], orientations=[30.0], low_friction=False)
+    (plain,) = _jobs(tmp_path, drivetrains=["ood3"], orientations=[30.0], low_friction=False, obstacles=False)
     argv = sweep.scenario_argv("scenario", plain, None)
     assert "--orientation-deg" not in argv and "--max-sim-time" not in argv and argv[1] == "paper_mu30"
 
@@ -68,7 +72,7 @@ def test_argument_parsing():
     assert a.drivetrains == list(sweep.DRIVETRAINS) and a.orientations == [0.0, 30.0, 60.0] and a.jobs == 2
     assert a.low_friction and a.figures and a.out == Path("docs") and a.runs_dir is None and not a.quick
     a = p.parse_args(["--drivetrains", "ood3, predefined", "--orientations", "0,45", "--jobs", "3",
-                      "--no-low-friction", "--quick", "--max-sim-time", "2.5"])
+                      "--no-low-friction", "--no-obstacles", "--quick", "--max-sim-time", "2.5"])
     assert a.drivetrains == ["ood3", "predefined"] and a.orientations == [0.0, 45.0] and a.jobs == 3
     assert not a.low_friction and a.quick and a.max_sim_time == 2.5
     for bad in (["--drivetrains", "tank"], ["--drivetrains", "ood3,ood3"], ["--orientations", "x"],
@@ -79,7 +83,7 @@ def test_argument_parsing():
 
 
 def test_failing_and_passing_jobs_are_told_apart(tmp_path):
-    jobs = _jobs(tmp_path, drivetrains=["ood3", "rigid"], orientations=[0.0], low_friction=False)
+    jobs = _jobs(tmp_path, drivetrains=["ood3", "rigid"], orientations=[0.0], low_friction=False, obstacles=False)
     script = {"ood3": "print('fine')", "rigid": "import sys; print('error: robot stalled at s = 1.2 m'); sys.exit(1)"}
     outcomes = sweep.run_jobs(jobs, lambda j: [sys.executable, "-c", script[j.drivetrain]], dict(os.environ), 2,
                               progress=False)
@@ -94,7 +98,7 @@ def test_failing_and_passing_jobs_are_told_apart(tmp_path):
 
 
 def test_a_run_past_its_timeout_is_killed_and_reported(tmp_path):
-    (job,) = _jobs(tmp_path, drivetrains=["ood3"], orientations=[0.0], low_friction=False)
+    (job,) = _jobs(tmp_path, drivetrains=["ood3"], orientations=[0.0], low_friction=False, obstacles=False)
     out = sweep.run_job(job, [sys.executable, "-c", "import time; time.sleep(30)"], dict(os.environ), timeout=0.5)
     assert not out.ok and "longer than 0.5 s" in out.error
 
@@ -144,7 +148,8 @@ def fake_install(tmp_path, monkeypatch) -> Path:
 
 def test_main_runs_the_matrix_reports_the_failure_and_writes_results(tmp_path, fake_install, capsys):
     runs_dir, out = tmp_path / "runs", tmp_path / "docs"
-    code = sweep.main(["--drivetrains", "ood3,rigid,predefined", "--orientations", "0", "--no-low-friction", "--quick",
+    code = sweep.main(["--drivetrains", "ood3,rigid,predefined", "--orientations", "0", "--no-low-friction",
+                       "--no-obstacles", "--quick",
                        "--runs-dir", str(runs_dir), "--out", str(out), "--quiet", "--no-figures",
                        "--domain-base", "60"])
     assert code == sweep.EXIT_FAILED
@@ -172,7 +177,8 @@ def test_main_runs_the_matrix_reports_the_failure_and_writes_results(tmp_path, f
 def test_main_refuses_an_existing_bag_and_a_missing_executable(tmp_path, fake_install, monkeypatch, capsys):
     runs_dir = tmp_path / "runs"
     (runs_dir / "paper_mu0_ood3").mkdir(parents=True)
-    args = ["--drivetrains", "ood3", "--orientations", "0", "--no-low-friction", "--runs-dir", str(runs_dir),
+    args = ["--drivetrains", "ood3", "--orientations", "0", "--no-low-friction", "--no-obstacles", "--runs-dir",
+            str(runs_dir),
             "--out", str(tmp_path / "docs"), "--quiet"]
     assert sweep.main(args) == sweep.EXIT_USAGE
     assert "bag exists already" in capsys.readouterr().err
@@ -190,7 +196,8 @@ def test_main_refuses_an_existing_bag_and_a_missing_executable(tmp_path, fake_in
 def test_quick_sweep_of_one_scenario_end_to_end(tmp_path, node_env, ros_domain):
     runs_dir, out = tmp_path / "runs", tmp_path / "docs"
     cmd = [sys.executable, "-m", "mpc3_bringup.sweep", "--drivetrains", "ood3", "--orientations", "0",
-           "--no-low-friction", "--quick", "--jobs", "1", "--runs-dir", str(runs_dir), "--out", str(out),
+           "--no-low-friction", "--no-obstacles", "--quick", "--jobs", "1", "--runs-dir", str(runs_dir),
+           "--out", str(out),
            "--domain-base", str(ros_domain), "--quiet", "--run-timeout", "240"]
     proc = subprocess.run(cmd, env=node_env, capture_output=True, text=True, timeout=420, cwd=tmp_path)
     log = runs_dir / "logs" / "paper_mu0_ood3.log"

@@ -23,9 +23,10 @@ from mpc3_monitor.sections import compression_increase
 
 from . import paper_reference as paper
 
-PAPER_FAMILY, LOW_FRICTION_FAMILY = "paper", "low_friction"
+PAPER_FAMILY, LOW_FRICTION_FAMILY, OBSTACLE_FAMILY = "paper", "low_friction", "obstacles"
 REPRODUCTION_DRIVETRAIN = "ood3"
 RUN_FIGURES = ("speeds", "slip", "compression")  # per-run figures copied for the paper reproduction
+OBSTACLE_FIGURE = "travel"  # the modules over the wall features, copied for each obstacle scenario's 3-OOD run
 
 
 @dataclass(frozen=True)
@@ -33,7 +34,7 @@ class RunFacts:
     """What the sweep knows of one run, analysed or not."""
 
     name: str  # unique in the sweep, e.g. paper_mu30_rigid
-    family: str  # PAPER_FAMILY or LOW_FRICTION_FAMILY
+    family: str  # PAPER_FAMILY, LOW_FRICTION_FAMILY or OBSTACLE_FAMILY
     scenario: str
     drivetrain: str
     orientation_deg: float
@@ -209,6 +210,65 @@ def drivetrain_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
                 "completed": bool(summary["completed"]),
             })
     return out
+
+
+def obstacle_rows(runs: Sequence[ReportRun]) -> list[dict[str, Any]]:
+    """Per analysed obstacle run and wall feature: passed or stopped, the largest front and rear compression and
+    tilt over the modules, each track's speed dip, slip distance and friction work summed over the tracks, the
+    motor's peak torque (SI units)."""
+    out = []
+    for run in runs:
+        if run.facts.family != OBSTACLE_FAMILY or run.result is None:
+            continue
+        for c in run.result.crossings:
+            def top(a: np.ndarray) -> float:
+                return float(np.nanmax(a)) if np.any(np.isfinite(a)) else math.nan
+
+            out.append({"run": run.facts.name, "scenario": run.facts.scenario, "drivetrain": run.facts.drivetrain,
+                        "mu_deg": run.facts.orientation_deg, "feature": c.label, "verdict": c.verdict,
+                        "front_rise_m": top(c.front_rise), "rear_rise_m": top(c.rear_rise),
+                        "tilt_peak_rad": top(c.tilt_peak), "speed_dip_mps": tuple(float(x) for x in c.speed_dip),
+                        "slip_distance_m": float(np.nansum(c.slip_distance)),
+                        "friction_work_j": float(np.nansum(c.friction_work)),
+                        "motor_torque_peak_nm": c.motor_torque_peak})
+    return out
+
+
+def _obstacle_section(runs: Sequence[ReportRun], figures: Mapping[str, str]) -> list[str]:
+    rows = obstacle_rows(runs)
+    if not rows:
+        return []
+    lines = ["## Obstacles", "",
+             "The paper network with wall features (config/networks/paper_weld_beads.yaml, paper_deposit.yaml; "
+             "docs/configuration.md), per drivetrain. While a roller is on a feature (the body centre within the "
+             "roller row's half span and a roller radius of it): whether the robot got past it, how far the modules' "
+             "front and rear ends went in beyond their compression just before it (the largest over the modules), "
+             "the largest tilt, how far each track's speed (0.5 s smoothed) dipped below its speed just before, the "
+             "slip distance and friction work summed over the tracks, and the motor's peak torque. At a joint of a "
+             "straight and a bend the bend's own compression is in these numbers.", ""]
+    for drivetrain in dict.fromkeys(r["drivetrain"] for r in rows):
+        body = [[r["scenario"], fmt(r["mu_deg"], 1, 0), _cell(r["feature"]), r["verdict"],
+                 fmt(r["front_rise_m"], 1000), fmt(r["rear_rise_m"], 1000),
+                 fmt(math.degrees(r["tilt_peak_rad"]) if math.isfinite(r["tilt_peak_rad"]) else math.nan),
+                 " / ".join(fmt(x, 1000, 1) for x in r["speed_dip_mps"]), fmt(r["slip_distance_m"], 1000, 1),
+                 fmt(r["friction_work_j"], 1, 3), fmt(r["motor_torque_peak_nm"], 1, 3)]
+                for r in rows if r["drivetrain"] == drivetrain]
+        lines += [f"### `{drivetrain}`", "",
+                  markdown_table(["scenario", "mu (deg)", "feature", "result", "front in (mm)", "rear in (mm)",
+                                  "peak tilt (deg)", "speed dip A / B / C (mm/s)", "slip dist. (mm)",
+                                  "friction work (J)", "peak motor torque (N m)"], body), ""]
+    for run in _obstacle_figure_runs(runs):
+        fig = _figure(figures, f"{run.facts.name}_{OBSTACLE_FIGURE}", f"{run.facts.name}: the modules over the "
+                      "wall features")
+        if fig:
+            lines += [fig, ""]
+    return lines
+
+
+def _obstacle_figure_runs(runs: Sequence[ReportRun]) -> list[ReportRun]:
+    """The analysed 3-OOD run of each obstacle scenario."""
+    return [run for run in runs if run.facts.family == OBSTACLE_FAMILY and run.result is not None
+            and run.facts.drivetrain == REPRODUCTION_DRIVETRAIN and run.result.crossings]
 
 
 def _smoothing(run: ReportRun) -> str:
@@ -503,6 +563,7 @@ def render_results(runs: Sequence[ReportRun], facts: SweepFacts, figures: Mappin
     found = findings(targets, dts, runs, measured)
     if found:
         lines += ["### What the numbers show", ""] + [f"- {s}" for s in found] + [""]
+    lines += _obstacle_section(runs, figures)
     return "\n".join(lines)
 
 
@@ -559,6 +620,13 @@ def write_results(runs: Sequence[ReportRun], facts: SweepFacts, out_dir: Path,
                     fig_dir.mkdir(parents=True, exist_ok=True)
                     written[f"{run.facts.name}_{kind}"] = Path(shutil.copyfile(src, fig_dir /
                                                                                f"{run.facts.name}_{kind}.png"))
+        for run in _obstacle_figure_runs(runs):
+            assert run.result is not None
+            src = next((p for p in run.result.files if p.name == f"{OBSTACLE_FIGURE}.png"), None)
+            if src is not None and src.is_file():
+                fig_dir.mkdir(parents=True, exist_ok=True)
+                key = f"{run.facts.name}_{OBSTACLE_FIGURE}"
+                written[key] = Path(shutil.copyfile(src, fig_dir / f"{key}.png"))
         rows = drivetrain_rows(runs)
         if rows:
             written["drivetrains"] = drivetrain_figure(rows, fig_dir / "drivetrains.png")

@@ -31,6 +31,7 @@ from mpc3_common.domains import MAX_DOMAIN_ID, RANGES, DomainsBusyError, claim_d
 
 from .results_report import (
     LOW_FRICTION_FAMILY,
+    OBSTACLE_FAMILY,
     PAPER_FAMILY,
     REPRODUCTION_DRIVETRAIN,
     ReportRun,
@@ -41,6 +42,8 @@ from .results_report import (
 DRIVETRAINS = api.DRIVETRAINS
 ORIENTATIONS_DEG = (0.0, 30.0, 60.0)
 LOW_FRICTION_SCENARIO = "low_friction_mu0"
+# the paper network with wall features (config/networks/paper_weld_beads.yaml, paper_deposit.yaml)
+OBSTACLE_SCENARIOS = ("weld_bead_mu0", "weld_bead_mu60", "deposit_under_track", "deposit_between_tracks")
 DOMAIN_BASE = RANGES["sweep"].start
 QUICK_SIM_TIME = 6.0  # s, --quick
 
@@ -77,9 +80,16 @@ def _scenario_for(mu: float, scenario_dir: Path) -> tuple[str, bool]:
     return (name, False) if (scenario_dir / f"{name}.yaml").is_file() else ("paper_mu0", True)
 
 
+def _orientation_of(scenario: str, scenario_dir: Path) -> float:
+    from mpc3_common.config.scenario import load_scenario
+
+    return load_scenario(scenario_dir / f"{scenario}.yaml").orientation_deg
+
+
 def job_matrix(drivetrains: Sequence[str], orientations: Sequence[float], runs_dir: Path, scenario_dir: Path,
-               low_friction: bool = True, domain_base: int = DOMAIN_BASE) -> list[Job]:
-    """Paper network: every drivetrain at every orientation; then the low-friction scenario per drivetrain."""
+               low_friction: bool = True, domain_base: int = DOMAIN_BASE, obstacles: bool = True) -> list[Job]:
+    """Paper network: every drivetrain at every orientation; then the low-friction scenario per drivetrain; then
+    each obstacle scenario (OBSTACLE_SCENARIOS, at its own orientation) per drivetrain."""
     specs: list[tuple[str, str, str, float, bool]] = []
     for drivetrain in drivetrains:
         for mu in orientations:
@@ -89,6 +99,11 @@ def job_matrix(drivetrains: Sequence[str], orientations: Sequence[float], runs_d
         for drivetrain in drivetrains:
             specs.append((f"{LOW_FRICTION_SCENARIO}_{drivetrain}", LOW_FRICTION_FAMILY, LOW_FRICTION_SCENARIO,
                           drivetrain, 0.0, False))
+    if obstacles:
+        for scenario in OBSTACLE_SCENARIOS:
+            mu = _orientation_of(scenario, scenario_dir)
+            for drivetrain in drivetrains:
+                specs.append((f"{scenario}_{drivetrain}", OBSTACLE_FAMILY, scenario, drivetrain, mu, False))
     jobs = []
     for i, (name, family, scenario, drivetrain, mu, override) in enumerate(specs):
         jobs.append(Job(i, name, family, scenario, drivetrain, float(mu), override, domain_base + i,
@@ -267,6 +282,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated orientations mu in deg (default: 0,30,60)")
     p.add_argument("--no-low-friction", dest="low_friction", action="store_false",
                    help=f"leave out the {LOW_FRICTION_SCENARIO} scenario")
+    p.add_argument("--no-obstacles", dest="obstacles", action="store_false",
+                   help=f"leave out the obstacle scenarios ({', '.join(OBSTACLE_SCENARIOS)})")
     p.add_argument("--jobs", type=positive_int, default=2, help="runs at once (default 2)")
     p.add_argument("--runs-dir", type=Path, help="where bags and logs go (default runs/sweep-<date>)")
     p.add_argument("--out", type=Path, default=Path("docs"), help="where results.md and figures/ go (default docs)")
@@ -307,7 +324,7 @@ def main(argv: list[str] | None = None) -> int:
     max_sim_time = args.max_sim_time if args.max_sim_time is not None else (QUICK_SIM_TIME if args.quick else None)
     runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
-                      args.low_friction, 0)
+                      args.low_friction, 0, args.obstacles)
     claim = None
     if args.domain_base is None:
         claim = claim_domains("sweep", len(jobs))       # held until this process exits

@@ -11,7 +11,8 @@ import pytest
 from mpc3_common.config import ConfigError, NetworkConfig, config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 
-NETWORKS = ("paper", "straight", "elbow_horizontal", "spatial", "paper_low_friction")
+NETWORKS = ("paper", "straight", "elbow_horizontal", "spatial", "paper_low_friction", "paper_weld_beads",
+            "paper_deposit")
 
 
 def write(tmp_path: Path, body: str) -> Path:

@@ -18,7 +18,7 @@ import numpy as np
 import yaml
 
 from mpc3_common import interfaces as api
-from mpc3_common.interfaces import MODULE_SLIDE_JOINTS, TRACK_NAMES
+from mpc3_common.interfaces import MODULE_SLIDE_JOINTS, MODULE_TILT_JOINTS, TRACK_NAMES
 from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 # The topics as a suite in the root namespace records them; a bag recorded under a namespace (custom data
@@ -53,6 +53,7 @@ class BagData:
     omega: np.ndarray  # rad/s, drive joint velocities
     drive_effort: np.ndarray  # N m
     compression: np.ndarray  # m, module_X_slide positions (NaN if the joint is absent)
+    tilt: np.ndarray  # rad, module_X_tilt positions (NaN if the joint is absent)
     s: np.ndarray  # m, arc length of the body centre
     section: np.ndarray  # section index the sim reported (int)
     mu: np.ndarray  # rad, orientation measured by the sim
@@ -198,7 +199,8 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
         js_log.append(log)
         series[JOINT_STATES].add(_stamp(msg), _joint_row(msg, TRACK_NAMES, "velocity")
                                  + _joint_row(msg, TRACK_NAMES, "effort")
-                                 + _joint_row(msg, MODULE_SLIDE_JOINTS, "position"))
+                                 + _joint_row(msg, MODULE_SLIDE_JOINTS, "position")
+                                 + _joint_row(msg, MODULE_TILT_JOINTS, "position"))
 
     def progress_msg(msg: Any, log: float) -> None:
         data = [float(x) for x in msg.data[:5]] + [float("nan")] * max(0, 5 - len(msg.data))
@@ -270,7 +272,7 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
 
 def _assemble(path: Path, custom: dict[str, str], series: dict[str, _Series], js_log: np.ndarray,
               counts: dict[str, int], track_index: dict[str, int]) -> BagData:
-    js_t, js = series[JOINT_STATES].arrays(9)
+    js_t, js = series[JOINT_STATES].arrays(12)
     t, first = np.unique(js_t, return_index=True)  # one sample per control step, sorted
     js = js[first]
     js_log_u = js_log[first]
@@ -315,7 +317,7 @@ def _assemble(path: Path, custom: dict[str, str], series: dict[str, _Series], js
         motor_speed, motor_torque = md[:, 0], md[:, 1]
     return BagData(
         path=path, custom=custom, t=t, omega=js[:, 0:3], drive_effort=js[:, 3:6], compression=js[:, 6:9],
-        s=s, section=section, mu=mu, centre_distance=centre_distance, force=force, sliding=sliding,
+        tilt=js[:, 9:12], s=s, section=section, mu=mu, centre_distance=centre_distance, force=force, sliding=sliding,
         ground_speed=ground, position=od[:, 0:3], velocity=od[:, 3:6], motor_speed=motor_speed,
         motor_torque=motor_torque, message_counts=dict(counts),
     )

@@ -12,7 +12,7 @@ import numpy as np
 
 from mpc3_common.interfaces import TRACK_NAMES
 
-from .pipeline import BagResult
+from .pipeline import BagResult, module_ends
 
 COLOURS = ("tab:red", "tab:blue", "tab:green")
 DPI = 110
@@ -113,10 +113,39 @@ def path_figure(result: BagResult, path: Path) -> Path:
     return _save(fig, path)
 
 
+def travel_figure(result: BagResult, path: Path) -> Path:
+    """The modules' front and rear compression and their tilt against arc length, each wall feature's window
+    shaded and named: the asymmetric compression at a glance."""
+    plt = _pyplot()
+    front, rear = module_ends(result.data, result.params)
+    s = result.data.s
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 5.5), sharex=True, layout="constrained")
+    for ax in (top, bottom):
+        for c in result.crossings:
+            ax.axvspan(c.s_from, c.s_to, color="0.88", zorder=0)
+    for c in result.crossings:
+        top.text((c.s_from + c.s_to) / 2, 0.99, c.label.split(" at s =")[0], transform=top.get_xaxis_transform(),
+                 ha="center", va="top", fontsize=7, color="0.35", rotation=90)
+    for i, track in enumerate(TRACK_NAMES):
+        name = "module " + track.removeprefix("track_").upper()
+        top.plot(s, front[:, i] * 1000, color=COLOURS[i], lw=0.9, label=f"{name} front")
+        top.plot(s, rear[:, i] * 1000, color=COLOURS[i], lw=0.9, ls="--", label=f"{name} rear")
+        bottom.plot(s, np.degrees(result.data.tilt[:, i]), color=COLOURS[i], lw=0.9, label=name)
+    top.set(ylabel="end compression (mm)", title=f"{result.name}: the modules over the wall features "
+                                                 "(shaded: a roller on the feature)")
+    bottom.set(xlabel="arc length of the body centre s (m)", ylabel="tilt (deg, + front out)")
+    top.legend(loc="upper right", fontsize=7, ncol=3)
+    bottom.legend(loc="upper right", fontsize=7)
+    return _save(fig, path)
+
+
 def bag_figures(result: BagResult, out_dir: Path) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
-    return [speeds_figure(result, out_dir / "speeds.png"), slip_figure(result, out_dir / "slip.png"),
-            compression_figure(result, out_dir / "compression.png"), path_figure(result, out_dir / "path3d.png")]
+    files = [speeds_figure(result, out_dir / "speeds.png"), slip_figure(result, out_dir / "slip.png"),
+             compression_figure(result, out_dir / "compression.png"), path_figure(result, out_dir / "path3d.png")]
+    if result.crossings:
+        files.append(travel_figure(result, out_dir / "travel.png"))
+    return files
 
 
 def comparison_figures(results: Sequence[BagResult], rows: Sequence[dict[str, Any]], out_dir: Path) -> list[Path]:

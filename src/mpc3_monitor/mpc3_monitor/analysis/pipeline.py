@@ -15,6 +15,7 @@ from .. import sections as sx
 from .bag_reader import AnalysisError, BagData, read_bag, truncated
 
 PAPER_ROBOT_LENGTH = 0.200  # m, L_R, used only when no robot config can be read
+PAPER_ROW = ([-0.08, 0.0, 0.08], 0.02)  # m, the paper's roller offsets and radius, likewise
 RIGID_THEORY = "rigid_theory"  # the extra series of the rigid-row law's track speeds (m/s)
 SMOOTHED = "smoothed"  # the spread of the track speeds after the centred moving average of AnalysisOptions.smoothing
 
@@ -93,6 +94,7 @@ class BagResult:
     work: mt.SectionAccumulator
     traversal: Traversal
     options: AnalysisOptions = AnalysisOptions()
+    crossings: list[Any] = field(default_factory=list)  # obstacles.FeatureCrossing, one per wall feature
     warnings: list[str] = field(default_factory=list)
     out_dir: Path | None = None
     files: list[Path] = field(default_factory=list)
@@ -300,6 +302,32 @@ def _traversal(t: np.ndarray, s: np.ndarray, running: np.ndarray, velocity: np.n
         measured_time=measured, final_s=float(s[-1]), mean_speed=mean_speed, mean_odom_speed=mean_odom)
 
 
+def row_half_span(params: RunParameters) -> tuple[float, float]:
+    """(m) the roller row's half span (its end rollers from the tilt pivot) and its roller radius."""
+    offsets, roller_radius = params.rigid_row if params.rigid_row is not None else PAPER_ROW
+    return max(abs(x) for x in offsets), roller_radius
+
+
+def module_ends(data: BagData, params: RunParameters) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) front and (N, 3) rear compression (m) of the modules (module_travel.end_compressions)."""
+    from mpc3_common.module_travel import end_compressions
+
+    return end_compressions(data.compression, data.tilt, row_half_span(params)[0])
+
+
+def _crossings(network: Any, params: RunParameters, t: np.ndarray, s: np.ndarray, data: BagData,
+               tracks: mt.TrackMetrics, smoothed: np.ndarray, rates: dict[str, np.ndarray]) -> list[Any]:
+    """obstacles.feature_crossings of the network's wall features (none: [])."""
+    if not network.features:
+        return []
+    from .obstacles import feature_crossings
+
+    half_span, roller_radius = row_half_span(params)
+    front, rear = module_ends(data, params)
+    return feature_crossings(network.features, t, s, front, rear, data.tilt, tracks.normal_force, smoothed, rates,
+                             data.motor_torque, half_span + roller_radius)
+
+
 def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) -> BagResult:
     """Every metric and statistic of one read bag."""
     params, warnings = run_parameters(data, options)
@@ -352,13 +380,14 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
     stats = sx.section_statistics(t, s, tracks.track_speed, theory, sx.section_spans(network),
                                   params.robot_length, options.settle_margin, extras, include=running,
                                   spread_of={SMOOTHED: smoothed})
+    crossings = _crossings(network, params, t, s, data, tracks, smoothed, rates)
     traversal = _traversal(t, s, running, data.velocity, network, params.robot_length, nominal)
     if not traversal.completed:
         warnings.append(f"the robot did not reach the end of its path (s = {traversal.final_s:.3f} of "
                         f"{traversal.s_end:.3f} m)")
     return BagResult(path=data.path, params=params, data=data, t=t, section=section, mu_theory=mu_theory,
                      speed_ref=speed_ref, theory=theory, tracks=tracks, running=running, stats=stats, work=work,
-                     traversal=traversal, options=options, warnings=warnings)
+                     traversal=traversal, options=options, crossings=crossings, warnings=warnings)
 
 
 def analyze_bag(path: str | Path, options: AnalysisOptions = AnalysisOptions()) -> BagResult:

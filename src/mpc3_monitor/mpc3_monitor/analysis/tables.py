@@ -126,6 +126,49 @@ def summary_row(result: BagResult) -> dict[str, Any]:
     }
 
 
+FEATURE_COLUMNS: tuple[str, ...] = (
+    "bag", "drivetrain", "mu_deg", "feature", "kind", "verdict", "s_from_m", "s_to_m", "track",
+    "front_rise_m", "rear_rise_m", "tilt_peak_rad", "normal_force_peak_n", "speed_dip_mps", "slip_distance_m",
+    "friction_work_j", "motor_torque_peak_nm",
+)
+
+
+def feature_rows(result: BagResult) -> list[dict[str, Any]]:
+    """One row per wall feature and track (module): what crossing it did (obstacles.FeatureCrossing)."""
+    rows = []
+    for c in result.crossings:
+        for i, track in enumerate(TRACK_NAMES):
+            rows.append({
+                "bag": result.name, "drivetrain": result.params.drivetrain, "mu_deg": mu_degrees(result),
+                "feature": c.label, "kind": c.kind, "verdict": c.verdict, "s_from_m": c.s_from, "s_to_m": c.s_to,
+                "track": track, "front_rise_m": c.front_rise[i], "rear_rise_m": c.rear_rise[i],
+                "tilt_peak_rad": c.tilt_peak[i], "normal_force_peak_n": c.normal_force_peak[i],
+                "speed_dip_mps": c.speed_dip[i], "slip_distance_m": c.slip_distance[i],
+                "friction_work_j": c.friction_work[i], "motor_torque_peak_nm": c.motor_torque_peak,
+            })
+    return rows
+
+
+def feature_markdown(result: BagResult) -> str:
+    """The wall features' table (mm, deg, N, mm/s, J, N m), one row per feature and module."""
+    header = ["feature", "result", "module", "front in (mm)", "rear in (mm)", "peak tilt (deg)",
+              "peak normal force (N)", "speed dip (mm/s)", "slip dist. (mm)", "friction work (J)",
+              "peak motor torque (N m)"]
+    body = [[row["feature"], row["verdict"], _track(row), fmt(row["front_rise_m"], 1000),
+             fmt(row["rear_rise_m"], 1000), fmt(math.degrees(row["tilt_peak_rad"]) if math.isfinite(
+                 row["tilt_peak_rad"]) else math.nan), fmt(row["normal_force_peak_n"], 1, 1),
+             fmt(row["speed_dip_mps"], 1000), fmt(row["slip_distance_m"], 1000, 1), fmt(row["friction_work_j"], 1, 3),
+             fmt(row["motor_torque_peak_nm"], 1, 3)] for row in feature_rows(result)]
+    return markdown_table(header, body)
+
+
+FEATURE_LEGEND = (
+    "While a roller is on the feature (the body centre within the row's half span and a roller radius of it): "
+    "how far each module's front and rear end went in beyond the lead-in's compression (the 0.1 m before), its "
+    "largest tilt and normal force, how far its track's speed (0.5 s smoothed) dipped below the lead-in's, and the "
+    "slip distance, friction work and the motor's peak torque there.")
+
+
 def _csv_value(value: Any) -> Any:
     if isinstance(value, float | np.floating):
         return "" if not math.isfinite(float(value)) else repr(float(value))
@@ -250,15 +293,20 @@ def summary_markdown(result: BagResult) -> str:
 
 
 def bag_markdown(result: BagResult) -> str:
-    return (f"# {result.name}\n\n{summary_markdown(result)}\n\n## Track speeds\n\n{SPEED_LEGEND}\n\n"
+    text = (f"# {result.name}\n\n{summary_markdown(result)}\n\n## Track speeds\n\n{SPEED_LEGEND}\n\n"
             f"{speed_markdown(result)}\n\n## Contact\n\n{contact_markdown(result)}\n")
+    if result.crossings:
+        text += f"\n## Wall features\n\n{FEATURE_LEGEND}\n\n{feature_markdown(result)}\n"
+    return text
 
 
 def write_tables(result: BagResult, out_dir: Path) -> list[Path]:
-    """sections.csv, summary.csv and table.md in out_dir."""
+    """sections.csv, summary.csv, features.csv (with wall features) and table.md in out_dir."""
     out_dir.mkdir(parents=True, exist_ok=True)
     files = [write_csv(section_rows(result), SECTION_COLUMNS, out_dir / "sections.csv"),
              write_csv([summary_row(result)], SUMMARY_COLUMNS, out_dir / "summary.csv")]
+    if result.crossings:
+        files.append(write_csv(feature_rows(result), FEATURE_COLUMNS, out_dir / "features.csv"))
     md = out_dir / "table.md"
     md.write_text(bag_markdown(result), encoding="utf-8")
     files.append(md)

@@ -1,0 +1,23 @@
+# The paper's experiment (3-OOD, 120 rpm from t = 0) over a 5 mm deposit under the gap between tracks A and C in the
+# middle straight, mu = 60 deg.
+scenario:
+  name: deposit_between_tracks
+  description: Paper network with a 5 mm deposit under the gap between tracks A and C in the middle straight, 3-OOD, 120 rpm, mu = 60 deg
+  network: networks/paper_deposit.yaml
+  robot: robot.yaml
+  orientation_deg: 60.0
+  drivetrain: ood3
+  motor:
+    kind: constant
+    speed: 12.566370614359172   # rad/s = 120 rpm at the input shaft (12 rpm at the tracks)
+    start_time: 0.0
+  sim:
+    mode: lockstep
+    physics_rate_hz: 240.0
+    control_rate_hz: 30.0
+  stop:
+    at_end: true
+    max_sim_time: 90.0
+    stall_time: 5.0
+    stall_distance: 0.005
+  storage: mcap
