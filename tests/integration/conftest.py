@@ -171,3 +171,17 @@ def set_node_parameter(node, spin: Callable[[float], None], target: str, name: s
         return call_service(client, request, spin, timeout=20.0).results[0]
     finally:
         node.destroy_client(client)
+
+
+def write_level_pipe(path: Path, length: float, features: list[dict] | None = None, name: str = "level") -> Path:
+    """A network file of one level straight of the paper's bore (axis at z = r, along +x), with `features`."""
+    import yaml
+
+    network: dict = {
+        "name": name, "inner_radius": 0.1379,
+        "start": {"position": [0.0, 0.0, 0.1379], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
+        "sections": [{"type": "straight", "length": length}]}
+    if features:
+        network["features"] = features
+    path.write_text(yaml.safe_dump({"network": network}))
+    return path

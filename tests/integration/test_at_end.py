@@ -9,10 +9,9 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 from nodeproc import NodeProcess
 
-from conftest import wait_for
+from conftest import wait_for, write_level_pipe
 from mpc3_common import interfaces as api
 
 REPO = Path(__file__).resolve().parents[2]
@@ -27,12 +26,7 @@ pytestmark = pytest.mark.ros
 
 @pytest.fixture
 def short_pipe(tmp_path) -> Path:
-    path = tmp_path / "short_level.yaml"
-    path.write_text(yaml.safe_dump({"network": {
-        "name": "short_level", "inner_radius": 0.1379,
-        "start": {"position": [0.0, 0.0, 0.1379], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
-        "sections": [{"type": "straight", "length": LENGTH}]}}))
-    return path
+    return write_level_pipe(tmp_path / "short_level.yaml", LENGTH, name="short_level")
 
 
 class Watcher:

@@ -100,13 +100,16 @@ def _write_raw(path: Path, kind: str, breakage: str) -> None:
     path.write_bytes(raw)
 
 
+PAPER = PipeNetwork.from_config(load_network(CONFIG / "networks" / "paper.yaml"))
+
+
 def _load(kind: str, path: Path):
     """What a node or tool does with a file of `kind`: load it and build what it is used for."""
     if kind == "network":
         return PipeNetwork.from_config(load_network(path))
     if kind == "robot":
         robot = load_robot(path)
-        check_robot_fits(robot, 0.1379, "paper.yaml", str(path))
+        check_robot_fits(robot, PAPER, "paper.yaml", str(path))
         return robot
     return load_scenario(path)
 

@@ -10,10 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
-import yaml
 from nodeproc import NodeProcess
 
-from conftest import wait_for
+from conftest import wait_for, write_level_pipe
 from mpc3_bringup.ros2run import ros2_run_command
 from mpc3_common import interfaces as api
 from mpc3_sim.sim_params import SPEC_BY_NAME as SIM_SPECS
@@ -40,12 +39,7 @@ pytestmark = pytest.mark.ros
 
 
 def level_network(tmp_path: Path) -> Path:
-    path = tmp_path / "long_level.yaml"
-    path.write_text(yaml.safe_dump({"network": {
-        "name": "long_level", "inner_radius": 0.1379,
-        "start": {"position": [0.0, 0.0, 0.1379], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
-        "sections": [{"type": "straight", "length": LEVEL_LENGTH}]}}))
-    return path
+    return write_level_pipe(tmp_path / "long_level.yaml", LEVEL_LENGTH, name="long_level")
 
 
 def sim_node(env, tmp_path: Path, **parameters) -> NodeProcess:

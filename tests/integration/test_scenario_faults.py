@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import psutil
 import pytest
-import yaml
 
+from conftest import write_level_pipe
 from mpc3_bringup.scenario import run_scenario
 from mpc3_common import interfaces as api
 from mpc3_common.config.scenario import ScenarioConfig
@@ -28,22 +28,14 @@ CONTROL_STEP_NS = round(1e9 / 30.0)
 pytestmark = pytest.mark.ros
 
 
-def _level_pipe(path, length: float):
-    path.write_text(yaml.safe_dump({"network": {
-        "name": "level", "inner_radius": 0.1379,
-        "start": {"position": [0.0, 0.0, 0.1379], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
-        "sections": [{"type": "straight", "length": length}]}}))
-    return path
-
-
 @pytest.fixture
 def level_pipe(tmp_path):
-    return _level_pipe(tmp_path / "level.yaml", 0.45)         # about 7 s of sim time to the far end
+    return write_level_pipe(tmp_path / "level.yaml", 0.45)         # about 7 s of sim time to the far end
 
 
 @pytest.fixture
 def long_level_pipe(tmp_path):
-    return _level_pipe(tmp_path / "long_level.yaml", 1.5)     # about 26 s
+    return write_level_pipe(tmp_path / "long_level.yaml", 1.5)     # about 26 s
 
 
 def _node_processes(executable: str) -> list[psutil.Process]:

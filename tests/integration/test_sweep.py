@@ -4,6 +4,7 @@ quick sweep of one scenario."""
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -26,10 +27,10 @@ def _jobs(tmp_path: Path, **kwargs) -> list[sweep.Job]:
 def test_default_matrix_covers_every_drivetrain_orientation_and_the_low_friction_scenario(tmp_path):
     jobs = _jobs(tmp_path)
     assert len(jobs) == 4 * 3 + 4 + 4 * len(sweep.OBSTACLE_SCENARIOS)
-    assert len(jobs) <= len(sweep.RANGES["sweep"])          # one ROS domain per run
     obstacles = [(j.scenario, j.drivetrain, j.orientation_deg) for j in jobs if j.family == "obstacles"]
     assert sorted(obstacles) == sorted((sc, d, 60.0 if sc in ("weld_bead_mu60", "deposit_between_tracks") else 0.0)
                                        for sc in sweep.OBSTACLE_SCENARIOS for d in sweep.DRIVETRAINS)
+    assert all((SCENARIOS / f"{sc}.yaml").is_file() for sc in sweep.OBSTACLE_SCENARIOS)
     paper = [(j.drivetrain, j.orientation_deg) for j in jobs if j.family == "paper"]
     assert sorted(paper) == sorted((d, mu) for d in sweep.DRIVETRAINS for mu in (0.0, 30.0, 60.0))
     low = [j for j in jobs if j.family == "low_friction"]
@@ -43,12 +44,32 @@ def test_default_matrix_covers_every_drivetrain_orientation_and_the_low_friction
     assert all(j.bag == tmp_path / j.name and j.log.parent == tmp_path / "logs" for j in jobs)
 
 
-def test_domain_ids_are_base_plus_index(tmp_path):
-    jobs = _jobs(tmp_path, domain_base=40)
-    assert [j.domain_id for j in jobs] == list(range(40, 40 + len(jobs)))
-    env = sweep.job_env({"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"}, jobs[3])
+def test_a_run_gets_a_domain_of_its_own_while_it_runs(tmp_path, monkeypatch):
+    import threading
+
+    env = sweep.job_env({"ROS_LOCALHOST_ONLY": "1", "PATH": "/bin"}, 43)
     assert env["ROS_DOMAIN_ID"] == "43" and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert "ROS_LOCALHOST_ONLY" not in env and env["PATH"] == "/bin"
+    # runs that overlap in time never share a domain; the runs take turns on len(domains) of them
+    lock, running, seen = threading.Lock(), {}, []
+    started = threading.Barrier(2)
+
+    def fake_run(job, argv, env, timeout):
+        domain = env["ROS_DOMAIN_ID"]
+        with lock:
+            assert domain not in running.values(), (job.name, domain, running)
+            running[job.name] = domain
+            seen.append(domain)
+        if job.index < 2:
+            started.wait(10.0)                       # the first two runs are running at the same time
+        with lock:
+            del running[job.name]
+        return sweep.JobOutcome(job, 0, 0.0, "")
+
+    monkeypatch.setattr(sweep, "run_job", fake_run)
+    jobs = _jobs(tmp_path)
+    outcomes = sweep.run_jobs(jobs, lambda job: ["x"], {}, [60, 61], progress=False)
+    assert [o.job for o in outcomes] == jobs and set(seen) == {"60", "61"} and len(seen) == len(jobs)
 
 
 def test_an_orientation_without_its_own_scenario_overrides_paper_mu0(tmp_path):
@@ -85,8 +106,8 @@ def test_argument_parsing():
 def test_failing_and_passing_jobs_are_told_apart(tmp_path):
     jobs = _jobs(tmp_path, drivetrains=["ood3", "rigid"], orientations=[0.0], low_friction=False, obstacles=False)
     script = {"ood3": "print('fine')", "rigid": "import sys; print('error: robot stalled at s = 1.2 m'); sys.exit(1)"}
-    outcomes = sweep.run_jobs(jobs, lambda j: [sys.executable, "-c", script[j.drivetrain]], dict(os.environ), 2,
-                              progress=False)
+    outcomes = sweep.run_jobs(jobs, lambda j: [sys.executable, "-c", script[j.drivetrain]], dict(os.environ),
+                              [60, 61], progress=False)
     assert [o.job.name for o in outcomes] == [j.name for j in jobs]
     ok, bad = outcomes
     assert ok.ok and ok.error == "" and "fine" in ok.job.log.read_text()
@@ -157,8 +178,9 @@ def test_main_runs_the_matrix_reports_the_failure_and_writes_results(tmp_path, f
     assert ("paper_mu0_rigid: exit code 1: scenario: error: paper_mu0_rigid failed: robot stalled; log: "
             f"{runs_dir / 'logs'}") in err
     ok_log = (runs_dir / "logs" / "paper_mu0_ood3.log").read_text()
-    assert f"domain 60 LOCALHOST max {sweep.QUICK_SIM_TIME}" in ok_log
-    assert "domain 61 LOCALHOST" in (runs_dir / "logs" / "paper_mu0_rigid.log").read_text()
+    assert re.search(f"domain 6[01] LOCALHOST max {sweep.QUICK_SIM_TIME}", ok_log), ok_log
+    for name in ("paper_mu0_rigid", "paper_mu0_predefined"):     # --jobs 2: the runs take turns on 60 and 61
+        assert re.search("domain 6[01] LOCALHOST", (runs_dir / "logs" / f"{name}.log").read_text())
     md = (out / "results.md").read_text()
     assert "- runs: 1 of 3 ran and were analysed" in md
     stalled = next(ln for ln in md.splitlines() if ln.startswith("| paper_mu0_predefined |"))

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import yaml
 
+from conftest import write_level_pipe
 from mpc3_bringup.scenario import ScenarioFailedError, run_scenario
 from mpc3_common import interfaces as api
 from mpc3_common.config import config_dir, load_robot
@@ -16,18 +16,13 @@ from mpc3_common.module_travel import end_compressions
 pytestmark = pytest.mark.ros
 
 W_IN = 12.566370614359172          # rad/s, 120 rpm at the input shaft
-R = 0.1379                         # m
 BEAD_S, BEAD_H, BEAD_W = 0.45, 0.003, 0.012     # m
 ROBOT = load_robot(config_dir() / "robot.yaml")
 HALF_SPAN = ROBOT.module.roller_span / 2.0      # m, the end rollers ahead of and behind the tilt pivot
 
 
 def level_pipe(path, features: list[dict]) -> str:
-    path.write_text(yaml.safe_dump({"network": {
-        "name": "level_features", "inner_radius": R,
-        "start": {"position": [0.0, 0.0, R], "direction": [1.0, 0.0, 0.0], "normal": [0.0, 1.0, 0.0]},
-        "sections": [{"type": "straight", "length": 0.9}], "features": features}}))
-    return str(path)
+    return str(write_level_pipe(path, 0.9, features, name="level_features"))
 
 
 def scenario(network: str, max_sim_time: float) -> ScenarioConfig:

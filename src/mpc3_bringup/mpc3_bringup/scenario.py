@@ -542,7 +542,7 @@ def check_inputs(scenario: ScenarioConfig):
 
     network_file, robot_file = resolve_config_path(scenario.network), resolve_config_path(scenario.robot)
     network, robot = PipeNetwork.from_config(load_network(network_file)), load_robot(robot_file)
-    check_robot_fits(robot, network.inner_radius, str(network_file), str(robot_file))
+    check_robot_fits(robot, network, str(network_file), str(robot_file))
     return network, robot
 
 

@@ -1,12 +1,13 @@
-"""The sweep: every drivetrain at every orientation on the paper network (and the low-friction one), then
-docs/results.md generated from the bags.
+"""The sweep: every drivetrain at every orientation on the paper network, on the low-friction one and over the
+obstacles, then docs/results.md generated from the bags.
 
     ros2 run mpc3_bringup sweep [--drivetrains ood3,rigid,mrinspect,predefined] [--orientations 0,30,60]
                                 [--jobs 2] [--runs-dir runs/sweep-<date>] [--out docs] [--quick]
 
-Each run is the installed `scenario` executable in a subprocess with its own ROS_DOMAIN_ID (domain base + run
-index) and localhost discovery, so parallel runs never see each other. The ids are locked from the sweep's range
-(mpc3_common.domains) for the sweep's lifetime unless --domain-base names them.
+Each run is the installed `scenario` executable in a subprocess with a ROS_DOMAIN_ID no other run holds while it
+runs (one per run at once: domain base .. base + jobs - 1) and localhost discovery, so parallel runs never see each
+other. The ids are locked from the sweep's range (mpc3_common.domains) for the sweep's lifetime unless
+--domain-base names them.
 """
 
 from __future__ import annotations
@@ -15,13 +16,14 @@ import argparse
 import datetime as dt
 import os
 import platform
+import queue
 import shlex
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 from mpc3_common import interfaces as api
@@ -42,8 +44,9 @@ from .results_report import (
 DRIVETRAINS = api.DRIVETRAINS
 ORIENTATIONS_DEG = (0.0, 30.0, 60.0)
 LOW_FRICTION_SCENARIO = "low_friction_mu0"
-# the paper network with wall features (config/networks/paper_weld_beads.yaml, paper_deposit.yaml)
-OBSTACLE_SCENARIOS = ("weld_bead_mu0", "weld_bead_mu60", "deposit_under_track", "deposit_between_tracks")
+# wall features: the paper network with weld beads or a deposit, a level reducer (config/networks/)
+OBSTACLE_SCENARIOS = ("weld_bead_mu0", "weld_bead_mu60", "deposit_under_track", "deposit_between_tracks",
+                      "reducer_mu0")
 DOMAIN_BASE = RANGES["sweep"].start
 QUICK_SIM_TIME = 6.0  # s, --quick
 
@@ -57,7 +60,6 @@ class Job:
     drivetrain: str
     orientation_deg: float
     orientation_override: bool  # pass --orientation-deg (no scenario file for this orientation)
-    domain_id: int
     bag: Path
     log: Path
 
@@ -87,7 +89,7 @@ def _orientation_of(scenario: str, scenario_dir: Path) -> float:
 
 
 def job_matrix(drivetrains: Sequence[str], orientations: Sequence[float], runs_dir: Path, scenario_dir: Path,
-               low_friction: bool = True, domain_base: int = DOMAIN_BASE, obstacles: bool = True) -> list[Job]:
+               low_friction: bool = True, obstacles: bool = True) -> list[Job]:
     """Paper network: every drivetrain at every orientation; then the low-friction scenario per drivetrain; then
     each obstacle scenario (OBSTACLE_SCENARIOS, at its own orientation) per drivetrain."""
     specs: list[tuple[str, str, str, float, bool]] = []
@@ -106,7 +108,7 @@ def job_matrix(drivetrains: Sequence[str], orientations: Sequence[float], runs_d
                 specs.append((f"{scenario}_{drivetrain}", OBSTACLE_FAMILY, scenario, drivetrain, mu, False))
     jobs = []
     for i, (name, family, scenario, drivetrain, mu, override) in enumerate(specs):
-        jobs.append(Job(i, name, family, scenario, drivetrain, float(mu), override, domain_base + i,
+        jobs.append(Job(i, name, family, scenario, drivetrain, float(mu), override,
                         runs_dir / name, runs_dir / "logs" / f"{name}.log"))
     return jobs
 
@@ -121,9 +123,10 @@ def scenario_argv(executable: Path | str, job: Job, max_sim_time: float | None) 
     return argv
 
 
-def job_env(base: Mapping[str, str], job: Job) -> dict[str, str]:
+def job_env(base: Mapping[str, str], domain_id: int) -> dict[str, str]:
+    """A run's environment: its own ROS domain, discovery on this host only."""
     env = dict(base)
-    env["ROS_DOMAIN_ID"] = str(job.domain_id)
+    env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.pop("ROS_LOCALHOST_ONLY", None)
     env["PYTHONUNBUFFERED"] = "1"
@@ -162,14 +165,26 @@ def run_job(job: Job, argv: Sequence[str], env: Mapping[str, str], timeout: floa
 
 
 def run_jobs(jobs: Sequence[Job], make_argv: Callable[[Job], list[str]], base_env: Mapping[str, str],
-             parallel: int, progress: bool = True, timeout: float | None = None) -> list[JobOutcome]:
-    """Run the jobs `parallel` at a time with a progress bar; outcomes in job order."""
+             domains: Sequence[int], progress: bool = True, timeout: float | None = None) -> list[JobOutcome]:
+    """Run the jobs len(domains) at a time with a progress bar; outcomes in job order. A run takes a ROS domain
+    from `domains` that no other run holds while it runs, and gives it back when it ends."""
     from tqdm import tqdm
 
+    free: queue.SimpleQueue[int] = queue.SimpleQueue()
+    for domain in domains:
+        free.put(domain)
+
+    def run_in_a_free_domain(job: Job) -> JobOutcome:
+        domain = free.get()
+        try:
+            return run_job(job, make_argv(job), job_env(base_env, domain), timeout)
+        finally:
+            free.put(domain)
+
     outcomes: dict[int, JobOutcome] = {}
-    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool, \
+    with ThreadPoolExecutor(max_workers=max(1, len(domains))) as pool, \
             tqdm(total=len(jobs), unit="run", desc="sweep", disable=not progress, file=sys.stderr) as bar:
-        futures = {pool.submit(run_job, job, make_argv(job), job_env(base_env, job), timeout): job for job in jobs}
+        futures = {pool.submit(run_in_a_free_domain, job): job for job in jobs}
         for future in as_completed(futures):
             outcome = future.result()
             outcomes[outcome.job.index] = outcome
@@ -291,8 +306,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true",
                    help=f"short runs for tests: --max-sim-time {QUICK_SIM_TIME:g} unless given")
     p.add_argument("--domain-base", type=int,
-                   help=f"ROS_DOMAIN_ID of run 0, the others following (default: the first free block of the "
-                        f"sweep's range {RANGES['sweep'].start}..{RANGES['sweep'].stop - 1}, locked)")
+                   help=f"the first of the --jobs ROS_DOMAIN_IDs the runs take turns on (default: the first free "
+                        f"block of the sweep's range {RANGES['sweep'].start}..{RANGES['sweep'].stop - 1}, locked)")
     p.add_argument("--run-timeout", type=positive_float, help="kill a run after this many wall seconds")
     p.add_argument("--no-figures", dest="figures", action="store_false", help="no PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -324,18 +339,18 @@ def main(argv: list[str] | None = None) -> int:
     max_sim_time = args.max_sim_time if args.max_sim_time is not None else (QUICK_SIM_TIME if args.quick else None)
     runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
-                      args.low_friction, 0, args.obstacles)
+                      args.low_friction, args.obstacles)
+    at_once = min(args.jobs, len(jobs))
     claim = None
     if args.domain_base is None:
-        claim = claim_domains("sweep", len(jobs))       # held until this process exits
+        claim = claim_domains("sweep", at_once)       # held until this process exits
         domain_base = claim.ids[0]
     else:
         domain_base = args.domain_base
-        if domain_base < 0 or domain_base + len(jobs) - 1 > MAX_DOMAIN_ID:
-            print(f"sweep: error: --domain-base: {len(jobs)} runs need ROS_DOMAIN_ID {domain_base}.."
-                  f"{domain_base + len(jobs) - 1}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
+        if domain_base < 0 or domain_base + at_once - 1 > MAX_DOMAIN_ID:
+            print(f"sweep: error: --domain-base: {at_once} runs at once need ROS_DOMAIN_ID {domain_base}.."
+                  f"{domain_base + at_once - 1}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
             return EXIT_USAGE
-    jobs = [replace(j, domain_id=domain_base + j.index) for j in jobs]
     existing = [j.bag for j in jobs if j.bag.exists()]
     if existing:
         print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)
@@ -349,8 +364,8 @@ def main(argv: list[str] | None = None) -> int:
     runs_dir.mkdir(parents=True, exist_ok=True)
     date = dt.datetime.now().astimezone().isoformat(timespec="seconds")
     print(f"sweep: {len(jobs)} runs, {args.jobs} at a time; bags and logs in {runs_dir}", file=sys.stderr)
-    outcomes = run_jobs(jobs, lambda job: scenario_argv(executable, job, max_sim_time), os.environ, args.jobs,
-                        progress=not args.quiet, timeout=args.run_timeout)
+    outcomes = run_jobs(jobs, lambda job: scenario_argv(executable, job, max_sim_time), os.environ,
+                        range(domain_base, domain_base + at_once), progress=not args.quiet, timeout=args.run_timeout)
     analysis_dir = runs_dir / "analysis"
     runs = analyse_outcomes(outcomes, analysis_dir, args.figures, design_orientation_of)
     write_comparison(runs, analysis_dir, args.figures)

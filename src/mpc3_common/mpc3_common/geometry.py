@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .wall_features import Deposit, Ovality, WallFeature, WeldBead, wall_radius
+from .wall_features import Deposit, Ovality, Reducer, WallFeature, WeldBead, bore_radius, wall_radius
 
 if TYPE_CHECKING:
     from .config.network import FeatureConfig, NetworkConfig
@@ -195,13 +195,22 @@ def start_frame(position: Sequence[float], direction: Sequence[float], normal: S
     return Frame(np.asarray(position, dtype=float), t, n, np.cross(t, n))
 
 
-def _feature(cfg: FeatureConfig) -> WallFeature:
-    if cfg.type == "weld_bead":
-        return WeldBead(cfg.s, cfg.height, cfg.width, cfg.name)
-    if cfg.type == "deposit":
-        return Deposit(cfg.s, math.radians(cfg.theta_deg), math.radians(cfg.angular_width_deg), cfg.height,
-                       cfg.length, cfg.name)
-    return Ovality(cfg.s, cfg.length, cfg.ratio, math.radians(cfg.axis_deg), cfg.transition, cfg.name)
+def _features(configs: Sequence[FeatureConfig], inner_radius: float) -> list[WallFeature]:
+    """The wall features of a network file; each reducer starts from the bore the reducers before it left."""
+    out: list[WallFeature] = []
+    bore = inner_radius
+    for cfg in configs:
+        if cfg.type == "weld_bead":
+            out.append(WeldBead(cfg.s, cfg.height, cfg.width, cfg.name))
+        elif cfg.type == "deposit":
+            out.append(Deposit(cfg.s, math.radians(cfg.theta_deg), math.radians(cfg.angular_width_deg), cfg.height,
+                               cfg.length, cfg.name))
+        elif cfg.type == "ovality":
+            out.append(Ovality(cfg.s, cfg.length, cfg.ratio, math.radians(cfg.axis_deg), cfg.transition, cfg.name))
+        else:
+            out.append(Reducer(cfg.s, cfg.length, bore, cfg.to_radius, cfg.name))
+            bore = cfg.to_radius
+    return out
 
 
 class PipeNetwork:
@@ -260,7 +269,7 @@ class PipeNetwork:
             for p in cfg.friction_patches
         ]
         start = start_frame(cfg.start.position, cfg.start.direction, cfg.start.normal)
-        return cls(cfg.inner_radius, start, sections, patches, cfg.name, [_feature(f) for f in cfg.features])
+        return cls(cfg.inner_radius, start, sections, patches, cfg.name, _features(cfg.features, cfg.inner_radius))
 
     @property
     def start(self) -> Frame:
@@ -339,6 +348,11 @@ class PipeNetwork:
         """m, the wall's distance from the centreline at arc length(s) s and angle(s) about the axis: the inner
         radius less the wall features' depth there (wall_features)."""
         return wall_radius(self.features, s, angle, self.inner_radius)
+
+    def bore_radius(self, s: ArrayLike) -> np.ndarray:
+        """m, the round bore at arc length(s) s: the inner radius as the reducers up to s leave it (the contact
+        radius r of Kim's law)."""
+        return bore_radius(self.features, s, self.inner_radius)
 
     def features_near(self, s: float, reach: float) -> list[WallFeature]:
         """The wall features whose extent along the pipe comes within `reach` m of arc length s."""

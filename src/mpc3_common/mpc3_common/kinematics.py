@@ -124,16 +124,17 @@ def contact_band_error(measured: ArrayLike, kim: ArrayLike, rigid: ArrayLike) ->
 def theoretical_track_speeds(network: PipeNetwork, s: float, mu: float, v: float,
                              rigid_row: tuple[Sequence[float], float] | None = None) -> np.ndarray:
     """(3,) theoretical track speeds at arc length s: v for all three in a straight (and beyond either end),
-    Kim's law with the bend's radius and plane in a bend. mu is measured from the local frame's n.
-    `rigid_row` = (roller offsets, roller radius): in a bend, rigid_row_track_speeds instead of Kim's law."""
+    Kim's law with the bend's radius and plane in a bend, and the bore there as r (network.bore_radius: the inner
+    radius as the reducers leave it). mu is measured from the local frame's n. `rigid_row` = (roller offsets,
+    roller radius): in a bend, rigid_row_track_speeds instead of Kim's law."""
     if 0.0 <= s <= network.length:
         sec = network.sections[network.section_index(s)]
         if sec.kind == "bend":
+            r = float(network.bore_radius(s)) if network.features else network.inner_radius
             if rigid_row is not None:
                 offsets, roller_radius = rigid_row
-                return rigid_row_track_speeds(v, sec.radius, network.inner_radius, mu, offsets, roller_radius,
-                                              sec.plane)
-            return kim_track_speeds(v, sec.radius, network.inner_radius, mu, sec.plane)
+                return rigid_row_track_speeds(v, sec.radius, r, mu, offsets, roller_radius, sec.plane)
+            return kim_track_speeds(v, sec.radius, r, mu, sec.plane)
     return np.full(3, float(v))
 
 

@@ -1,4 +1,5 @@
-"""Local departures of a pipe's wall from its round inner radius: girth-weld beads, deposits and ovality (pure numpy).
+"""Departures of a pipe's wall from its round inner radius: girth-weld beads, deposits, ovality and reducers (pure
+numpy).
 
 Each feature gives the depth (m) by which the wall stands in from the nominal inner radius r at arc length s and
 at the angle theta about the axis (rad from the frame's n, right-handed about t, as mu is measured): positive
@@ -116,7 +117,44 @@ class Ovality:
         return -r * self.deviation * np.cos(2.0 * (theta_a - self.axis)) * self.blend(s_a)
 
 
-WallFeature = WeldBead | Deposit | Ovality
+@dataclass(frozen=True)
+class Reducer:
+    """A concentric taper from the bore `from_radius` (m) to `to_radius` over `length` m from arc length `s`; the
+    pipe keeps `to_radius` beyond it (a reducer narrows, an expander widens: to_radius > from_radius)."""
+
+    s: float
+    length: float
+    from_radius: float
+    to_radius: float
+    name: str = ""
+
+    kind = "reducer"
+
+    @property
+    def span(self) -> tuple[float, float]:
+        return self.s, self.s + self.length
+
+    def progress(self, s: ArrayLike) -> FloatArray:
+        """0 before the taper, 1 past it, (1 - cos(pi x)) / 2 across it (x the fraction of its length)."""
+        x = np.clip((np.asarray(s, dtype=float) - self.s) / self.length, 0.0, 1.0)
+        return 0.5 * (1.0 - np.cos(math.pi * x))
+
+    def depth(self, s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
+        s_a, _ = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+        return (self.from_radius - self.to_radius) * self.progress(s_a)
+
+
+WallFeature = WeldBead | Deposit | Ovality | Reducer
+
+
+def bore_radius(features: Sequence[WallFeature], s: ArrayLike, r: float) -> FloatArray:
+    """m, the pipe's round bore at arc length s: r changed by the reducers up to s (the local features, beads,
+    deposits and ovality, leave it as it is)."""
+    total = np.full(np.shape(np.asarray(s, dtype=float)), float(r))
+    for feature in features:
+        if isinstance(feature, Reducer):
+            total = total - feature.depth(s, 0.0, r)
+    return total
 
 
 def wall_depth(features: Sequence[WallFeature], s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
@@ -140,7 +178,19 @@ def feature_label(feature: WallFeature) -> str:
 
 
 def min_wall_radius(feature: WallFeature, r: float) -> float:
-    """m, the smallest wall radius the feature makes on its own (its crest, or the ovality's short axis)."""
+    """m, the smallest wall radius the feature makes on its own in a bore of r (its crest, the ovality's short
+    axis, or the reducer's narrower end)."""
     if isinstance(feature, Ovality):
         return r * (1.0 - feature.deviation)
+    if isinstance(feature, Reducer):
+        return min(feature.from_radius, feature.to_radius)
     return r - feature.height
+
+
+def max_wall_radius(feature: WallFeature, r: float) -> float:
+    """m, the largest wall radius the feature makes on its own in a bore of r."""
+    if isinstance(feature, Ovality):
+        return r * (1.0 + feature.deviation)
+    if isinstance(feature, Reducer):
+        return max(feature.from_radius, feature.to_radius)
+    return r

@@ -12,7 +12,7 @@ from mpc3_common.config import ConfigError, NetworkConfig, config_dir, load_netw
 from mpc3_common.geometry import PipeNetwork
 
 NETWORKS = ("paper", "straight", "elbow_horizontal", "spatial", "paper_low_friction", "paper_weld_beads",
-            "paper_deposit")
+            "paper_deposit", "reducer_level")
 
 
 def write(tmp_path: Path, body: str) -> Path:

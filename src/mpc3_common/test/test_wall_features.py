@@ -91,3 +91,54 @@ def test_a_bad_feature_names_its_key(tmp_path, feature, key, words):
     text = str(info.value)
     assert key in text and words in text, text
 
+
+
+def test_a_reducer_tapers_the_bore_and_keeps_it_and_a_second_one_starts_from_there(tmp_path):
+    path = tmp_path / "net.yaml"
+    path.write_text("network:\n  name: t\n  inner_radius: 0.1379\n  sections: [{type: straight, length: 1.5}]\n"
+                    "  features:\n    - {type: reducer, s: 0.4, length: 0.2, to_radius: 0.1299}\n"
+                    "    - {type: reducer, s: 1.0, length: 0.1, to_radius: 0.1349}\n")
+    net = PipeNetwork.from_config(load_network(path))
+    first, second = net.features
+    assert (first.from_radius, second.from_radius) == (R, 0.1299)
+    s = np.array([0.3, 0.4, 0.5, 0.6, 0.9, 1.05, 1.2])
+    expected = [R, R, (R + 0.1299) / 2, 0.1299, 0.1299, (0.1299 + 0.1349) / 2, 0.1349]
+    np.testing.assert_allclose(net.bore_radius(s), expected, atol=1e-12)
+    np.testing.assert_allclose(net.wall_radius(s, 2.0), expected, atol=1e-12)   # round: the same at every angle
+
+
+def test_kims_law_after_a_reducer_takes_the_narrower_bore(tmp_path):
+    from mpc3_common.kinematics import kim_track_speeds, theoretical_track_speeds
+
+    path = tmp_path / "net.yaml"
+    path.write_text("network:\n  name: t\n  inner_radius: 0.1379\n  sections:\n"
+                    "    - {type: straight, length: 0.5}\n    - {type: bend, angle_deg: 90, radius: 0.4188}\n"
+                    "  features: [{type: reducer, s: 0.1, length: 0.2, to_radius: 0.12}]\n")
+    net = PipeNetwork.from_config(load_network(path))
+    np.testing.assert_allclose(theoretical_track_speeds(net, 0.8, 0.0, 0.05), kim_track_speeds(0.05, 0.4188, 0.12, 0.0))
+
+
+def test_reducers_out_of_order_and_a_bore_the_modules_cannot_follow_are_refused(tmp_path):
+    from mpc3_common.config import config_dir, load_robot
+    from mpc3_common.config.fit import check_robot_fits
+
+    path = tmp_path / "net.yaml"
+    path.write_text("network:\n  name: t\n  inner_radius: 0.1379\n  sections: [{type: straight, length: 1.5}]\n"
+                    "  features:\n    - {type: reducer, s: 0.4, length: 0.4, to_radius: 0.1299}\n"
+                    "    - {type: reducer, s: 0.7, length: 0.1, to_radius: 0.1349}\n")
+    with pytest.raises(ConfigError) as info:
+        load_network(path)
+    assert "network.features[1].s" in str(info.value) and "one after another" in str(info.value)
+    robot = load_robot(config_dir() / "robot.yaml")
+    stop, reach = robot.module.spring.max_compression, robot.module.extended_contact_radius
+    for to_radius in (reach - stop - 0.001, reach + 0.002):        # past the stop; out of reach
+        path.write_text("network:\n  name: t\n  inner_radius: 0.1379\n  sections: [{type: straight, length: 1.5}]\n"
+                        f"  features: [{{type: reducer, s: 0.4, length: 0.2, to_radius: {to_radius}}}]\n")
+        net = PipeNetwork.from_config(load_network(path))
+        with pytest.raises(ConfigError) as info:
+            check_robot_fits(robot, net, str(path), "robot.yaml")
+        text = str(info.value)
+        assert "network.features[0].to_radius" in text and "cannot follow the reducer" in text, text
+    path.write_text("network:\n  name: t\n  inner_radius: 0.1379\n  sections: [{type: straight, length: 1.5}]\n"
+                    "  features: [{type: reducer, s: 0.4, length: 0.2, to_radius: 0.1299}]\n")
+    check_robot_fits(robot, PipeNetwork.from_config(load_network(path)), str(path), "robot.yaml")

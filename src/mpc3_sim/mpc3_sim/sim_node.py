@@ -86,7 +86,7 @@ def build_world(params: SimParams) -> Any:
     robot_file, network_file = resolve_config_path(params.robot_config), resolve_config_path(params.network_config)
     robot = load_robot(robot_file)
     network = PipeNetwork.from_config(load_network(network_file))
-    check_robot_fits(robot, network.inner_radius, str(network_file), str(robot_file))
+    check_robot_fits(robot, network, str(network_file), str(robot_file))
     settings = WorldSettings(**world_settings_values(params.__dict__))
     return SimWorld(robot, network, params.orientation_deg, settings), robot, network
 

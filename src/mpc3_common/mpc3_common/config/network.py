@@ -130,7 +130,18 @@ class OvalityConfig(StrictModel):
     name: str = ""
 
 
-FeatureConfig = Annotated[WeldBeadConfig | DepositConfig | OvalityConfig, Field(discriminator="type")]
+class ReducerConfig(StrictModel):
+    """A concentric reducer or expander (wall_features.Reducer): the bore tapers to `to_radius` over `length`."""
+
+    type: Literal["reducer"]
+    s: NonNegative                                              # m, where the taper begins
+    length: Annotated[Length, Field(le=MAX_LENGTH)]             # m
+    to_radius: Annotated[Length, Field(ge=MIN_RADIUS, le=MAX_RADIUS)]  # m, the bore beyond it
+    name: str = ""
+
+
+FeatureConfig = Annotated[WeldBeadConfig | DepositConfig | OvalityConfig | ReducerConfig,
+                          Field(discriminator="type")]
 
 
 class NetworkConfig(StrictModel):
@@ -146,24 +157,32 @@ class NetworkConfig(StrictModel):
 ROOT_KEY = "network"
 
 # Pydantic puts the discriminator's tag into the location (sections.1.bend.radius); the user's file has none.
-_TAG_IN_KEY = re.compile(r"((?:sections|features)\[\d+\])\.(?:straight|bend|weld_bead|deposit|ovality)\b")
+_TAG_IN_KEY = re.compile(r"((?:sections|features)\[\d+\])\.(?:straight|bend|weld_bead|deposit|ovality|reducer)\b")
 
 
 def feature_problems(cfg: NetworkConfig, total: float) -> list[ConfigProblem]:
-    """Every feature inside the network, and none closing more than half the bore (the robot's own travel is
-    judged against the robot, where both are known)."""
+    """Every feature inside the network, reducers one after another, and no bead or deposit closing more than half
+    the bore (the robot's own travel is judged against the robot, where both are known: fit.feature_fit_problems)."""
     problems: list[ConfigProblem] = []
     r = cfg.inner_radius
+    reducer_end = -math.inf
     for k, f in enumerate(cfg.features):
         key = f"{ROOT_KEY}.features[{k}]"
-        lo, hi = (f.s, f.s + f.length) if f.type == "ovality" else (f.s - _extent(f) / 2.0, f.s + _extent(f) / 2.0)
+        lo, hi = ((f.s, f.s + f.length) if f.type in ("ovality", "reducer")
+                  else (f.s - _extent(f) / 2.0, f.s + _extent(f) / 2.0))
         if lo < 0.0 or hi > total:
             problems.append(ConfigProblem(f"{key}.s", f"the {f.type} spans s = {lo:.4f} .. {hi:.4f} m, outside the "
                                                       f"network's 0 .. {total:.4f} m"))
         if f.type == "ovality" and 2.0 * f.transition > f.length:
             problems.append(ConfigProblem(f"{key}.transition", f"two transitions of {f.transition:g} m do not fit "
                                                                f"in the stretch's length {f.length:g} m"))
-        if f.type != "ovality" and f.height > r / 2.0:
+        if f.type == "reducer":
+            if lo < reducer_end:
+                problems.append(ConfigProblem(f"{key}.s", f"the reducer begins at s = {lo:g} m, before the one "
+                                                          f"listed ahead of it ends (s = {reducer_end:g} m): list "
+                                                          "reducers in order, one after another"))
+            reducer_end = hi
+        elif f.type != "ovality" and f.height > r / 2.0:
             problems.append(ConfigProblem(f"{key}.height", f"{f.height:g} m closes more than half the bore "
                                                            f"(inner_radius {r:g} m)"))
     return problems
