@@ -243,7 +243,7 @@ def test_metrics_diagnostics_and_clean_sigint(node_env, tmp_path, peers):
     assert counts["/robot_description"] == 1  # latched before the monitor started: transient local
     assert counts["/diagnostics"] > 0 and counts["/mpc3/monitor/tracks"] > 0
     assert custom["mpc3.scenario"] == "dds_test" and custom["mpc3.drivetrain"] == "ood3"
-    assert custom["mpc3.orientation_deg"] == "0"
+    assert custom["mpc3.orientation_deg"] == "0" and custom[api.BAG_WALL_FEATURES] == "none"
     assert custom["mpc3.network_config"] == peers.sim_info.network_config   # the sim's resolved file
     assert custom["mpc3.network_config"].endswith("networks/paper.yaml")
     assert {"mpc3.git_revision", "mpc3.version", "mpc3.python_version", "mpc3.rosbags_version"} <= set(custom)

@@ -72,6 +72,11 @@ def test_over_a_weld_bead_the_front_ends_go_in_first_and_by_the_beads_height(tmp
                                                    "width": BEAD_W, "name": "joint 1"}])
     result = run_scenario(scenario(network, 40.0), tmp_path / "bag", tmp_path / "logs", env=node_env, progress=False)
     assert result.stop_reason == "robot left the far end", result
+    from rosbags.rosbag2 import Reader
+
+    with Reader(result.bag) as reader:                       # the bag lists the features it was recorded over
+        custom = dict(reader.storage.metadata.custom or {})
+    assert custom.get(api.BAG_WALL_FEATURES) == "weld_bead 'joint 1' at s = 0.450 m", custom
     s, front, rear = module_ends_along_s(result.bag)
     before = (s > 0.2) & (s < 0.3)                     # the whole robot on the round wall
     base_front, base_rear = np.median(front[before], axis=0), np.median(rear[before], axis=0)

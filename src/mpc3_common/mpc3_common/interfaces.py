@@ -127,6 +127,7 @@ RUN_INFO_DRIVETRAIN = "drivetrain"
 # ---- the bag's custom metadata that the monitor writes at the end of a run -------------------------------------
 BAG_FINISHED_SIM_TIME = "mpc3.finished_at_sim_time"   # s, when the body left the far end (FINISHED true)
 BAG_FINISHED_S = "mpc3.finished_at_s"                 # m, the body's arc length then
+BAG_WALL_FEATURES = "mpc3.wall_features"              # the network's wall features, "; "-separated labels, or "none"
 
 # ---- diagnostics (status names and the keys other packages read) -----------------------------------------------
 SIM_STATUS = "mpc3_sim: simulator"

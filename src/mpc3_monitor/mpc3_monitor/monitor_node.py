@@ -40,6 +40,7 @@ from mpc3_common.cli import EXIT_BUG, EXIT_OK, EXIT_USAGE, INPUT_ERRORS, one_lin
 from mpc3_common.executors import make_executor
 from mpc3_common.param_table import declare_validated, first_line, refuse_change
 from mpc3_common.run_info import DifferentialRunInfo, SimRunInfo
+from mpc3_common.wall_features import feature_label
 
 from . import cdr_fields as cdr
 from . import metrics as m
@@ -273,8 +274,9 @@ class MonitorNode(Node):
         info = SimRunInfo.from_json(deserialize_message(data, String).data)
         self.network = info.pipe_network()
         self.sim_run_info = info
+        features = "; ".join(feature_label(f) for f in self.network.features) or "none"
         self._set_custom_data({"mpc3.network_config": info.network_config, "mpc3.robot_config": info.robot_config,
-                               "mpc3.orientation_deg": f"{info.orientation_deg:g}"})
+                               "mpc3.orientation_deg": f"{info.orientation_deg:g}", api.BAG_WALL_FEATURES: features})
 
     def _on_differential_run_info(self, data: bytes) -> None:
         info = DifferentialRunInfo.from_json(deserialize_message(data, String).data)
