@@ -62,6 +62,7 @@ class FakeSim:
             self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diagnostics.append, deep),
         ]
         self.n = 0
+        self.commands_published = 0
 
     @staticmethod
     def key(msg) -> int:
@@ -81,7 +82,11 @@ class FakeSim:
     def command(self, value: float, publisher: int = 0) -> None:
         """Publish a motor command; the first of the test again every 2 s until the node's diagnostics show a
         command arrived (a repeated bad value is counted twice: no test counts the first one)."""
-        send_command(lambda: self.cmd_pubs[publisher].publish(self.Float64(data=value)), self.diagnostics, self.spin)
+        def publish() -> None:
+            self.cmd_pubs[publisher].publish(self.Float64(data=value))
+            self.commands_published += 1
+
+        send_command(publish, self.diagnostics, self.spin)
 
     def step(self, track_speed: float = 0.0):
         """One joint state with all three tracks at `track_speed` (rad/s); returns (torque reply, motor state)."""
@@ -241,7 +246,9 @@ def test_a_burst_of_thousands_of_bad_commands_keeps_the_node_bounded_and_the_log
         assert abs(float(values["setpoint (rad/s)"])) <= MAX_SPEED
         # every command that arrived was bad: each one counted as refused (not finite) or clamped (too large)
         received, refused, clamped = (int(values[f"commands {k}"]) for k in ("received", "refused", "clamped"))
-        assert 0 < received <= sent and refused + clamped == received and refused > 0 and clamped > 0, values
+        # (received <= what was published: send_command sends the first one again until the node reports it)
+        assert 0 < received <= fake_sim.commands_published and refused + clamped == received, values
+        assert refused > 0 and clamped > 0, values
         assert proc.proc.poll() is None
         log = proc.log()
         # One warning per kind per 5 s at most (throttled), plus one for the start of each period.
@@ -273,9 +280,13 @@ def test_two_command_publishers_at_once_the_latest_wins_within_limits(node_env, 
                 break
         # Only ever one of the two values, never a mix or garbage.
         assert seen and seen <= {"4", "-9"}, seen
-        # One publisher stops: the other one's value is followed.
-        for _ in range(5):
+        # One publisher stops: the other one's value is followed (sent on every step: a last -9 of the other
+        # publisher may still arrive after a few of these, from its own writer)
+        def remaining_publisher_followed() -> bool:
             fake_sim.command(4.0, publisher=0)
-        fake_sim.wait_diag(lambda v: v["setpoint (rad/s)"] == "4", "the remaining publisher's command")
+            values = fake_sim.diag_values()
+            return values is not None and values["setpoint (rad/s)"] == "4"
+
+        fake_sim.wait_diag(lambda v: remaining_publisher_followed(), "the remaining publisher's command")
         assert not warnings(proc.log(), "motor command")
         assert proc.stop(signal.SIGTERM) == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 import signal
 from pathlib import Path
 
@@ -304,13 +305,18 @@ def test_pause_resume_reset(node_env, tmp_path, rclpy_context):
         r = Replier(rclpy_context)
         try:
             r.wait(lambda: len(r.joints) >= 50, what="50 joint states")
-            assert r.call("pause").success
-            held = stamp_ns(r.joints[-1].header.stamp)
+            reply = r.call("pause")
+            assert reply.success
+            # where it holds, from its reply ("paused at t = 1.666667 s", to the microsecond): the last state sent
+            # may still be on its way when the reply arrives, so the test reads the stamps after two diagnostics
+            held = round(float(re.search(r"paused at t = ([0-9.]+) s", reply.message).group(1)) * 1e9)
             n_diag = len(r.topics["/diagnostics"])
             r.wait(lambda: len(r.topics["/diagnostics"]) >= n_diag + 2, what="two diagnostics while paused")
             assert r.last_diagnostics()["state"] == "paused"
-            assert stamp_ns(r.joints[-1].header.stamp) == held
-            assert max(stamp_ns(m.clock) for m in r.topics["/clock"]) == held
+            last = stamp_ns(r.joints[-1].header.stamp)
+            assert abs(last - held) < 1000, (last, held)
+            assert max(stamp_ns(m.clock) for m in r.topics["/clock"]) == last
+            held = last
             assert r.call("resume").success
             r.wait(lambda: stamp_ns(r.joints[-1].header.stamp) > held + 10**8, what="time to advance again")
             n = len(r.joints)

@@ -112,6 +112,7 @@ class MonitorNode(Node):
                         for _ in TRACKS]
         self.stall = StallWatch(self.params.stall_distance, self.params.stall_time)
         self.finished = False           # /mpc3/finished: the body has left the far end
+        self.finish_written_s = math.nan    # m, the s written into the bag as the finish (NaN: none yet)
         self.peers = PeerWatch(self.params.peer_timeout, time.monotonic())
         self.motor_command = 0.0
         self.latest: m.TrackMetrics | None = None
@@ -288,7 +289,11 @@ class MonitorNode(Node):
         self.finished = bool(deserialize_message(data, Bool).data)
         if not self.finished:
             return                                      # a reset run starts over: its end is still to come
+        self._write_finish()
+
+    def _write_finish(self) -> None:
         s = self.inputs.progress[0] if self.inputs.progress is not None else math.nan
+        self.finish_written_s = s
         self._set_custom_data({api.BAG_FINISHED_SIM_TIME: f"{self._sim_now():.6f}", api.BAG_FINISHED_S: f"{s:.6f}"})
 
     def _set_custom_data(self, values: dict[str, str]) -> None:
@@ -318,6 +323,10 @@ class MonitorNode(Node):
         self.inputs.progress = (s, section, mu)
         if not self.finished:       # past the far end the robot stops by design (the sim's at_end)
             self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
+        elif self.network is not None and not self.finish_written_s > self.network.length and s > self.network.length:
+            # /mpc3/finished came in before the same step's progress sample (another topic, another writer): the
+            # end is where that sample says
+            self._write_finish()
 
     def _on_contact(self, i: int, data: bytes) -> None:
         try:
@@ -432,18 +441,20 @@ def _text(value: object) -> str:
 DRAIN_QUIET = 0.25   # s wall without a recorded message: the queues are empty
 
 
-def drain(node: MonitorNode, executor: Any, timeout: float, quiet: float = DRAIN_QUIET) -> None:
-    """Record what is still queued: spin until nothing was recorded for `quiet` s, at most `timeout` s.
+def drain(node: MonitorNode, executor: Any, timeout: float, quiet: float = DRAIN_QUIET,
+          clock: Callable[[], float] = time.monotonic) -> None:
+    """Record what is still queued: spin until nothing was recorded for `quiet` s, at most `timeout` s (wall, by
+    `clock`).
 
     Quiet is measured in time, not in spins: a spin may serve a callback that records nothing (the clock of
     use_sim_time, a timer), and counting those as quiet closed a bag about 1,300 messages (7 s of sim time)
     short when the monitor had fallen behind a fast lockstep run."""
-    now = time.monotonic()
+    now = clock()
     deadline, last = now + timeout, now
     before = node.messages_recorded
     while now < deadline and now - last < quiet:
         executor.spin_once(timeout_sec=0.05)
-        now = time.monotonic()
+        now = clock()
         if node.messages_recorded != before:
             before, last = node.messages_recorded, now
 
