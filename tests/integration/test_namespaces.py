@@ -55,7 +55,8 @@ def test_two_suites_in_one_domain_under_two_namespaces(node_env, rclpy_context, 
                      what="both suites stepping and recording their own joint states")
             assert all(p.proc.poll() is None for p in procs), "\n".join(p.log() for p in procs)
         finally:
-            for p in procs:
+            # the sims first: a monitor stopped while its sim still steps drains for its whole drain_timeout
+            for p in reversed(procs):
                 p.stop()
             executor.shutdown()
             probe.destroy_node()

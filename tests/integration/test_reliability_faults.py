@@ -188,6 +188,19 @@ def wait_driven(probe: Probe, *procs: NodeProcess) -> None:
     wait_for(ready, BOOT, probe.spin, "the sim's tracks to be driven by live torques")
 
 
+def wait_recorder_idle(probe: Probe, timeout: float = 60.0) -> None:
+    """Until two reports of the monitor's recorder in a row count the same /joint_states: nothing of the dead sim's
+    is left to write (the nodes still alive go on publishing, and the recorder on recording them)."""
+    counts: list[str | None] = []
+
+    def idle() -> bool:
+        probe.fresh(MON_REC, lambda p: True, "a recorder report")
+        counts.append(probe.value(MON_REC, api.recorder_count_key("/joint_states")))
+        return len(counts) >= 2 and counts[-1] == counts[-2]
+
+    wait_for(idle, timeout, probe.spin, "the recorder to have written everything")
+
+
 def cpu_share(pid: int, seconds: float, probe: Probe) -> float:
     """CPU time (user + system) the process used per wall second over `seconds` of wall time."""
     import psutil
@@ -248,6 +261,7 @@ def test_killed_sim_is_reported_and_the_others_keep_running_idle(node_env, tmp_p
         probe.fresh(MON_SIM, lambda p: p.level(MON_SIM) == ERROR, "the monitor to report the sim ERROR")
         assert "/clock has not advanced" in probe.status[MON_SIM].message
         diff_diags = probe.diag_count.get("mpc3_differential: drivetrain", 0)
+        wait_recorder_idle(probe)          # a monitor behind the sim may still be writing its backlog: not idling
         shares = {"differential": cpu_share(diff.proc.pid, 4.0, probe), "monitor": cpu_share(mon.proc.pid, 4.0, probe)}
         print("CPU with the sim dead: " + ", ".join(f"{k} {v:.1%} of a core" for k, v in shares.items()))
         for name, share in shares.items():
@@ -306,6 +320,7 @@ def test_sigkilled_monitor_leaves_a_bag_that_repair_makes_readable_up_to_the_las
 
 def test_lockstep_sim_whose_differential_never_answers_steps_limp(node_env, tmp_path, rclpy_context):
     probe = Probe(rclpy_context, torque_publisher=True)        # matched, but silent
+    started = time.monotonic()
     try:
         with sim_node(node_env, tmp_path) as sim:
             wait_for(lambda: probe.clock_ns > 0 or sim.proc.poll() is not None, BOOT, probe.spin,
@@ -318,9 +333,10 @@ def test_lockstep_sim_whose_differential_never_answers_steps_limp(node_env, tmp_
             probe.fresh(SIM_STATUS, lambda p: int(p.value(SIM_STATUS, "torque_timeouts")) >= 10,
                         "the sim to count its timeouts")
             assert probe.value(SIM_STATUS, "torques_live") == "false"
-            # Rate-limited: at most one timeout warning per 2 s (plus the first).
+            # Rate-limited: at most one timeout warning per 2 s of wall time since the node started (plus the first);
+            # unthrottled there would be one per limp step, ten a second
             warned = [line for line in sim.log().splitlines() if "no torque reply" in line]
-            assert len(warned) <= 2 + int(probe.clock_msgs * TORQUE_TIMEOUT / 2.0) + 1, warned
+            assert len(warned) <= 2 + int((time.monotonic() - started) / 2.0) + 1, warned
             assert sim.stop(signal.SIGINT) == 0, sim.log()[-3000:]
     finally:
         probe.close()

@@ -168,7 +168,12 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
             # rates per sim second [t0, t0 + 1): the state topics at the state rate, 10 Hz markers, /clock at the
             # control rate
             t0 = js[0]
-            r.wait(lambda: stamp_ns(r.joints[-1].header.stamp) > t0 + 10**9 + 10**8, what="1.1 s of sim")
+            counted = {"/odom": lambda m: m.header.stamp, "/mpc3/track_a/contact": lambda m: m.header.stamp,
+                       "/mpc3/track_b/contact_velocity": lambda m: m.header.stamp,
+                       "/mpc3/robot_markers": lambda m: m.markers[0].header.stamp, "/clock": lambda m: m.clock}
+            # each topic comes on its own writer: wait until every one of them has passed the window
+            r.wait(lambda: all(r.topics[t] and stamp_ns(key(r.topics[t][-1])) >= t0 + 10**9 + 10**8
+                               for t, key in counted.items()), what="1.1 s of sim on every counted topic")
 
             def count(topic, key=lambda m: m.header.stamp):
                 return sum(t0 <= stamp_ns(key(m)) < t0 + 10**9 for m in r.topics[topic])
@@ -181,7 +186,8 @@ def test_topics_stamps_and_rates(node_env, tmp_path, rclpy_context):
             assert len(r.topics["/mpc3/progress"]) >= STATE and len(r.topics["/mpc3/progress"][-1].data) == 5
             # its last element is the step's sim time: the progress of the step /odom was published for
             odom_stamps = {stamp_ns(m.header.stamp) for m in r.topics["/odom"]}
-            progress_stamps = [round(m.data[4] * 1e9) for m in r.topics["/mpc3/progress"]]
+            progress_stamps = [ns for ns in (round(m.data[4] * 1e9) for m in r.topics["/mpc3/progress"])
+                               if ns <= max(odom_stamps)]      # the newest ones' /odom may still be on its way
             assert sum(ns in odom_stamps for ns in progress_stamps) >= len(progress_stamps) - 2
             assert r.topics["/odom"][-1].header.frame_id == "world"
             assert r.topics["/mpc3/track_a/contact"][-1].header.frame_id == "track_a_contact"
