@@ -26,7 +26,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from pydantic import ValidationError
 
 REPO = Path(__file__).resolve().parents[1]
 for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential"):
@@ -35,7 +34,7 @@ for _pkg in ("mpc3_common", "mpc3_sim", "mpc3_differential"):
         sys.path.insert(0, _src)
 
 from mpc3_common.config import ConfigError, load_network, load_robot  # noqa: E402
-from mpc3_common.config.loader import read_yaml, validation_problems  # noqa: E402
+from mpc3_common.config.overrides import parse_override, robot_with_overrides  # noqa: E402
 from mpc3_common.config.robot import RobotConfig  # noqa: E402
 from mpc3_common.geometry import PipeNetwork  # noqa: E402
 from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
@@ -93,22 +92,7 @@ def paper_robot(overrides: Sequence[str] = ()) -> RobotConfig:
     and a YAML value; `null` removes an optional part) applied before validation."""
     if not overrides:
         return load_robot(ROBOT_YAML)
-    doc = read_yaml(ROBOT_YAML)
-    for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep or not key:
-            raise ValueError(f"robot override {item!r}: expected KEY=VALUE")
-        *parents, leaf = key.split(".")
-        node = doc["robot"]
-        for part in parents:
-            if not isinstance(node.get(part), dict):
-                raise ValueError(f"robot override {item!r}: robot.{key} is not in {ROBOT_YAML}")
-            node = node[part]
-        node[leaf] = yaml.safe_load(text)
-    try:
-        return RobotConfig.model_validate(doc["robot"])
-    except ValidationError as exc:
-        raise ConfigError(f"{ROBOT_YAML} with {' '.join(overrides)}", validation_problems(exc, ("robot",))) from None
+    return robot_with_overrides(ROBOT_YAML, dict(parse_override(item) for item in overrides))[0]
 
 
 def paper_network(name: str = "paper") -> PipeNetwork:

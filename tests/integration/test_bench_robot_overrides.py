@@ -34,6 +34,7 @@ def test_the_fixed_ratio_model_is_one_override_away():
 @pytest.mark.parametrize(("override", "key"), [
     ("module.track.colour=red", "robot.module.track.colour"),
     ("module.track.cornering.max_ratio=2", "robot.module.track.cornering.max_ratio"),
+    ("module.nothing.friction=1", "robot.module.nothing.friction"),
 ])
 def test_a_bad_override_names_the_key(override, key):
     with pytest.raises(ConfigError) as info:
@@ -41,7 +42,7 @@ def test_a_bad_override_names_the_key(override, key):
     assert [p.key for p in info.value.problems] == [key]
 
 
-@pytest.mark.parametrize("override", ["module.track.friction", "=1", "module.nothing.friction=1"])
+@pytest.mark.parametrize("override", ["module.track.friction", "=1"])
 def test_a_malformed_override_is_refused(override):
-    with pytest.raises(ValueError, match="robot override"):
+    with pytest.raises(ValueError, match="expected KEY=VALUE"):
         paper_robot([override])

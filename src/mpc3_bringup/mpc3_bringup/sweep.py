@@ -291,6 +291,9 @@ def _orientations(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     p = ArgumentParser(prog="sweep", description=__doc__.splitlines()[0])
+    p.add_argument("study", nargs="?", help="a study file (config/studies/*.yaml, or a name like spring_stiffness): "
+                   "its grid instead of the paper sweep, its report in <out>/studies/ (the matrix options do not "
+                   "apply)")
     p.add_argument("--drivetrains", type=_drivetrains, default=list(DRIVETRAINS),
                    help=f"comma-separated (default: {','.join(DRIVETRAINS)})")
     p.add_argument("--orientations", type=_orientations, default=list(ORIENTATIONS_DEG),
@@ -327,10 +330,27 @@ def design_orientation_of(job: Job) -> float | None:
         return None
 
 
+def run_domains(domain_base: int | None, at_once: int) -> tuple[range | str, object | None]:
+    """(the ROS domains the runs take turns on, the lock that holds them): a block of the sweep's range, locked
+    while the caller keeps the lock, or `at_once` from `domain_base` (no lock); a message instead of the domains
+    when those would pass MAX_DOMAIN_ID."""
+    if domain_base is None:
+        claim = claim_domains("sweep", at_once)
+        return range(claim.ids[0], claim.ids[0] + at_once), claim
+    if domain_base < 0 or domain_base + at_once - 1 > MAX_DOMAIN_ID:
+        return (f"--domain-base: {at_once} runs at once need ROS_DOMAIN_ID {domain_base}.."
+                f"{domain_base + at_once - 1}, allowed 0..{MAX_DOMAIN_ID}"), None
+    return range(domain_base, domain_base + at_once), None
+
+
 @cli_main("sweep", input_errors=(DomainsBusyError,))
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     args = build_parser().parse_args(argv)
+    if args.study is not None:
+        from .study import study_main
+
+        return study_main(args, argv)
     from mpc3_common.config import config_dir
 
     from .results_report import write_results
@@ -340,17 +360,10 @@ def main(argv: list[str] | None = None) -> int:
     runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
                       args.low_friction, args.obstacles)
-    at_once = min(args.jobs, len(jobs))
-    claim = None
-    if args.domain_base is None:
-        claim = claim_domains("sweep", at_once)       # held until this process exits
-        domain_base = claim.ids[0]
-    else:
-        domain_base = args.domain_base
-        if domain_base < 0 or domain_base + at_once - 1 > MAX_DOMAIN_ID:
-            print(f"sweep: error: --domain-base: {at_once} runs at once need ROS_DOMAIN_ID {domain_base}.."
-                  f"{domain_base + at_once - 1}, allowed 0..{MAX_DOMAIN_ID}", file=sys.stderr)
-            return EXIT_USAGE
+    domains, _claim = run_domains(args.domain_base, min(args.jobs, len(jobs)))   # the lock held until the return
+    if isinstance(domains, str):
+        print(f"sweep: error: {domains}", file=sys.stderr)
+        return EXIT_USAGE
     existing = [j.bag for j in jobs if j.bag.exists()]
     if existing:
         print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)
@@ -364,8 +377,8 @@ def main(argv: list[str] | None = None) -> int:
     runs_dir.mkdir(parents=True, exist_ok=True)
     date = dt.datetime.now().astimezone().isoformat(timespec="seconds")
     print(f"sweep: {len(jobs)} runs, {args.jobs} at a time; bags and logs in {runs_dir}", file=sys.stderr)
-    outcomes = run_jobs(jobs, lambda job: scenario_argv(executable, job, max_sim_time), os.environ,
-                        range(domain_base, domain_base + at_once), progress=not args.quiet, timeout=args.run_timeout)
+    outcomes = run_jobs(jobs, lambda job: scenario_argv(executable, job, max_sim_time), os.environ, domains,
+                        progress=not args.quiet, timeout=args.run_timeout)
     analysis_dir = runs_dir / "analysis"
     runs = analyse_outcomes(outcomes, analysis_dir, args.figures, design_orientation_of)
     write_comparison(runs, analysis_dir, args.figures)

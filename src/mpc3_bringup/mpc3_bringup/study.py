@@ -1,0 +1,351 @@
+"""Design studies: a study file's grid expanded into runs with stable ids, each run's inputs written beside its bag,
+the runs the sweep's way (a subprocess of the installed `scenario` each, on a ROS domain no other running run
+holds), and the report: docs/studies/<name>.md, a table per axis, and CSV of every run's per-section rows.
+
+A run's id comes from its parameters alone, so a study that is interrupted and started again runs only the runs
+that have no analysed bag yet (`<runs-dir>/<id>/outcome.json` and `analysis/sections.csv`).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import itertools
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mpc3_common.config import resolve_config_path
+from mpc3_common.config.overrides import robot_with_overrides
+from mpc3_common.config.scenario import ScenarioConfig, load_scenario
+from mpc3_common.config.study import StudyConfig
+
+OUTCOME = "outcome.json"
+PARAMETER_COLUMNS = ("drivetrain", "orientation_deg", "network", "motor_speed")
+
+
+@dataclass(frozen=True)
+class StudyRun:
+    """One point of the grid (and one repeat of it)."""
+
+    id: str
+    params: dict[str, Any]          # axis -> value, the repeat's orientation offset included ("repeat", "d_mu_deg")
+
+    @property
+    def label(self) -> str:
+        return ", ".join(f"{k} = {v}" for k, v in self.params.items())
+
+
+def run_id(study: str, params: Mapping[str, Any]) -> str:
+    """`<study>-<10 hex digits>`: the digest of the parameters' canonical JSON, the same on every machine."""
+    digest = hashlib.sha256(json.dumps(params, sort_keys=True, default=str).encode()).hexdigest()[:10]
+    return f"{study}-{digest}"
+
+
+def expand(study: StudyConfig) -> list[StudyRun]:
+    """Every combination of the axes' values, each `repeats.count` times; the first axis varies slowest."""
+    axes: list[tuple[str, list[Any]]] = [(name, values) for name in PARAMETER_COLUMNS
+                                         if (values := getattr(study.axes, name)) is not None]
+    axes += [(f"robot.{key}", values) for key, values in study.axes.robot.items()]
+    rep = study.repeats
+    runs = []
+    for combo in itertools.product(*(values for _, values in axes)):
+        for k in range(rep.count):
+            params = dict(zip((name for name, _ in axes), combo, strict=True))
+            if rep.count > 1:
+                params["repeat"] = k
+                params["d_mu_deg"] = round((k - (rep.count - 1) / 2.0) * rep.orientation_step_deg, 9)
+            runs.append(StudyRun(run_id(study.name, params), params))
+    return runs
+
+
+def base_scenario(study: StudyConfig) -> ScenarioConfig:
+    from .scenario import scenario_path
+
+    return load_scenario(scenario_path(study.base))
+
+
+def run_scenario_config(study: StudyConfig, base: ScenarioConfig, run: StudyRun, robot_file: Path | None
+                        ) -> ScenarioConfig:
+    """The base scenario with the run's parameters (and the study's stop conditions) in place."""
+    p = run.params
+    data = base.model_dump()
+    data.update(name=run.id, description=f"study {study.name}: {run.label}",
+                drivetrain=p.get("drivetrain", base.drivetrain),
+                orientation_deg=(p.get("orientation_deg", base.orientation_deg) + p.get("d_mu_deg", 0.0)) % 360.0,
+                network=str(resolve_config_path(p.get("network", base.network))),
+                robot=str(robot_file if robot_file is not None else resolve_config_path(base.robot)))
+    if "motor_speed" in p:
+        data["motor"] = {"kind": "constant", "speed": float(p["motor_speed"])}
+    data["stop"].update({k: v for k, v in study.stop.model_dump().items() if v is not None})
+    return ScenarioConfig.model_validate(data)
+
+
+def prepare(study: StudyConfig, base: ScenarioConfig, run: StudyRun, runs_dir: Path) -> Path:
+    """Write the run's inputs (scenario.yaml, and robot.yaml when a robot key is swept) into <runs-dir>/<id>/inputs
+    and return the scenario file; ConfigError when an override does not validate."""
+    inputs = runs_dir / run.id / "inputs"
+    inputs.mkdir(parents=True, exist_ok=True)
+    overrides = {k.removeprefix("robot."): v for k, v in run.params.items() if k.startswith("robot.")}
+    robot_file = None
+    if overrides:
+        _, doc = robot_with_overrides(resolve_config_path(base.robot), overrides)
+        robot_file = inputs / "robot.yaml"
+        robot_file.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    scenario = run_scenario_config(study, base, run, robot_file)
+    path = inputs / "scenario.yaml"
+    path.write_text(yaml.safe_dump({"scenario": scenario.model_dump(mode="json")}, sort_keys=False),
+                    encoding="utf-8")
+    return path
+
+
+def is_done(runs_dir: Path, run: StudyRun) -> bool:
+    """The run has its outcome and an analysed bag: a study started again leaves it be."""
+    d = runs_dir / run.id
+    return (d / OUTCOME).is_file() and (d / "analysis" / "sections.csv").is_file()
+
+
+# ---------------------------------------------------------------------------------------------- report
+@dataclass
+class RunRecord:
+    """What the report knows of one run: its parameters, outcome and analysis rows (from the files on disk)."""
+
+    run: StudyRun
+    ok: bool
+    error: str
+    sections: list[dict[str, str]] = field(default_factory=list)   # the analysis's sections.csv
+    summary: dict[str, str] = field(default_factory=dict)          # its summary.csv row
+
+    def metric(self, name: str) -> float:
+        return METRICS[name][1](self)
+
+
+def _float(text: str | None) -> float:
+    try:
+        return float(text) if text not in (None, "") else math.nan
+    except ValueError:
+        return math.nan
+
+
+def _group(record: RunRecord, group: str, column: str) -> list[float]:
+    return [_float(r.get(column)) for r in record.sections if r.get("section") == group]
+
+
+def _finite_mean(values: Sequence[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) / len(finite) if finite else math.nan
+
+
+# name -> (what it is, how a run's value is computed)
+METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
+    "bend APE (%)": ("mean over the tracks of the APE of each track's mean speed in the bends",
+                     lambda r: _finite_mean(_group(r, "bends", "ape_pct"))),
+    "bend max |slip|": ("the largest |mean slip ratio| of a track in the bends",
+                        lambda r: max((abs(v) for v in _group(r, "bends", "slip_mean") if math.isfinite(v)),
+                                      default=math.nan)),
+    "friction work (J)": ("summed over the tracks and the bends", lambda r: sum(
+        v for v in _group(r, "bends", "friction_work_j") if math.isfinite(v)) if r.sections else math.nan),
+    "traversal (s)": ("first movement to the far end; - when not reached",
+                      lambda r: _float(r.summary.get("measured_time_s"))),
+}
+
+
+def read_record(runs_dir: Path, run: StudyRun) -> RunRecord:
+    d = runs_dir / run.id
+    try:
+        outcome = json.loads((d / OUTCOME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        outcome = {"ok": False, "error": "not run"}
+    record = RunRecord(run, bool(outcome.get("ok")), str(outcome.get("error", "")))
+    for name, target in (("sections.csv", "sections"), ("summary.csv", "summary")):
+        path = d / "analysis" / name
+        if path.is_file():
+            with path.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.DictReader(fh))
+            setattr(record, target, rows if target == "sections" else (rows[0] if rows else {}))
+    return record
+
+
+def _fmt(x: Any) -> str:
+    if isinstance(x, float):
+        return "-" if not math.isfinite(x) else f"{x:.3f}" if abs(x) < 10 else f"{x:.2f}"
+    return str(x)
+
+
+def axis_rows(records: Sequence[RunRecord], axis: str) -> list[dict[str, Any]]:
+    """Per value of `axis` (and drivetrain, when that is another axis): the metrics' mean over the analysed runs
+    with that value, and how many runs that is."""
+    by_drivetrain = axis != "drivetrain" and any("drivetrain" in r.run.params for r in records)
+    groups: dict[tuple[Any, Any], list[RunRecord]] = {}
+    for r in records:
+        key = (r.run.params[axis], r.run.params.get("drivetrain") if by_drivetrain else None)
+        groups.setdefault(key, []).append(r)
+    rows = []
+    for (value, drivetrain), rs in groups.items():
+        analysed = [r for r in rs if r.sections]
+        row: dict[str, Any] = {axis: value, "runs": f"{len(analysed)} of {len(rs)}"}
+        if by_drivetrain:
+            row["drivetrain"] = drivetrain
+        row.update({name: _finite_mean([r.metric(name) for r in analysed]) for name in METRICS})
+        rows.append(row)
+    return rows
+
+
+def render_study(study: StudyConfig, records: Sequence[RunRecord], facts: Mapping[str, str]) -> str:
+    """docs/studies/<name>.md."""
+    from mpc3_monitor.analysis.tables import markdown_table
+
+    axes = [a for a in [*PARAMETER_COLUMNS, *(f"robot.{k}" for k in study.axes.robot)]
+            if any(a in r.run.params for r in records)]
+    analysed = sum(1 for r in records if r.sections)
+    lines = [f"# Study `{study.name}`", "", study.description or "", "",
+             "Generated by the sweep from the study file - do not edit by hand; rerun the command below.", "",
+             *(f"- {k}: {v}" for k, v in facts.items()),
+             f"- runs: {len(records)} ({' x '.join(f'{n} {a}' for a, n in study.axes.sizes().items()) or 'one'}"
+             f"{f' x {study.repeats.count} repeats' if study.repeats.count > 1 else ''}); {analysed} analysed, "
+             f"{sum(1 for r in records if r.ok)} ran to their stop", "",
+             "Metrics per run (the analysis's steady windows): " + "; ".join(
+                 f"**{name}**: {what}" for name, (what, _) in METRICS.items()) + ".", ""]
+    for axis in axes:
+        rows = axis_rows(records, axis)
+        header = [axis, *(["drivetrain"] if "drivetrain" in rows[0] else []), "runs", *METRICS]
+        lines += [f"## By {axis}", "", markdown_table(header, [[_fmt(row[h]) for h in header] for row in rows]), ""]
+    failed = [r for r in records if not r.ok]
+    lines += ["## Runs that did not reach their stop", ""]
+    lines += ([f"- `{r.run.id}` ({r.run.label}): {r.error}" for r in failed] if failed else ["None."]) + [""]
+    lines += ["## Every run", "", markdown_table(
+        ["id", *axes, "result", *METRICS],
+        [[f"`{r.run.id}`", *(_fmt(r.run.params.get(a, "")) for a in axes), "ok" if r.ok else "failed",
+          *(_fmt(r.metric(m)) if r.sections else "-" for m in METRICS)] for r in records]), ""]
+    return "\n".join(lines)
+
+
+def write_study_report(study: StudyConfig, records: Sequence[RunRecord], facts: Mapping[str, str],
+                       out_dir: Path) -> list[Path]:
+    """<out>/<name>.md, <name>_runs.csv (one row per run) and <name>_sections.csv (every run's per-section rows)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md = out_dir / f"{study.name}.md"
+    md.write_text(render_study(study, records, facts), encoding="utf-8")
+    params = sorted({k for r in records for k in r.run.params}, key=lambda k: (k.startswith("robot."), k))
+    runs_csv = out_dir / f"{study.name}_runs.csv"
+    with runs_csv.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["id", *params, "ok", "error", *METRICS])
+        for r in records:
+            writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), r.ok, r.error,
+                             *(repr(v) if math.isfinite(v := r.metric(m)) else "" for m in METRICS)])
+    sections_csv = out_dir / f"{study.name}_sections.csv"
+    columns = next((list(r.sections[0]) for r in records if r.sections), [])
+    with sections_csv.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["id", *params, *columns])
+        for r in records:
+            for row in r.sections:
+                writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), *(row[c] for c in columns)])
+    return [md, runs_csv, sections_csv]
+
+
+# ---------------------------------------------------------------------------------------------- running
+def study_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> list[Any]:
+    """A sweep Job per run that is not done yet, its inputs written (ConfigError for an override that does not
+    validate, before anything runs)."""
+    from .sweep import Job
+
+    base = base_scenario(study)
+    jobs = []
+    for run in runs:
+        if is_done(runs_dir, run):
+            continue
+        scenario = prepare(study, base, run, runs_dir)
+        jobs.append(Job(len(jobs), run.id, "study", str(scenario), run.params.get("drivetrain", base.drivetrain),
+                        float(run.params.get("orientation_deg", base.orientation_deg)), False,
+                        runs_dir / run.id / "bag", runs_dir / run.id / "scenario.log"))
+    return jobs
+
+
+def record_outcomes(outcomes: Sequence[Any], runs_dir: Path, figures: bool) -> None:
+    """Analyse each new bag into <run>/analysis and write <run>/outcome.json (a failed run's bag is analysed too:
+    a stall is a result)."""
+    from mpc3_monitor.analysis import AnalysisError, AnalysisOptions, analyze_bags
+
+    for outcome in outcomes:
+        job = outcome.job
+        error = outcome.error
+        if job.bag.exists():
+            try:
+                analyze_bags([job.bag], runs_dir / job.name / "analysis", AnalysisOptions(figures=figures))
+            except AnalysisError as exc:
+                error = error or f"analysis: {str(exc).splitlines()[0]}"
+        (runs_dir / job.name / OUTCOME).write_text(json.dumps(
+            {"ok": outcome.ok, "error": error, "wall_time_s": outcome.wall_time}, indent=1), encoding="utf-8")
+
+
+def study_path(text: str) -> Path:
+    """A study file: a path, or a name in config/studies/."""
+    from mpc3_common.config import config_dir
+
+    p = Path(text)
+    return resolve_config_path(p) if p.suffix in (".yaml", ".yml") else config_dir() / "studies" / f"{text}.yaml"
+
+
+def set_aside_interrupted(runs_dir: Path, runs: Sequence[StudyRun]) -> list[Path]:
+    """A run that is not done but has a bag was interrupted: its bag moves to bag.interrupted-<n> (recorded data is
+    never deleted) so that the run can record again."""
+    moved = []
+    for run in runs:
+        bag = runs_dir / run.id / "bag"
+        if bag.exists() and not is_done(runs_dir, run):
+            n = 1
+            while bag.with_name(f"bag.interrupted-{n}").exists():
+                n += 1
+            moved.append(bag.rename(bag.with_name(f"bag.interrupted-{n}")))
+    return moved
+
+
+def study_main(args: Any, argv: Sequence[str]) -> int:
+    """`sweep STUDY`: run what the study still lacks, then write its report from every run's files."""
+    import datetime as dt
+    import os
+    import shlex
+    import sys
+
+    from mpc3_common.config.study import load_study
+
+    from .ros2run import ExecutableNotFoundError, find_executable
+    from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description, run_domains, run_jobs
+
+    study = load_study(study_path(args.study))
+    runs = expand(study)
+    runs_dir = args.runs_dir or Path("runs") / f"study-{study.name}"
+    set_aside_interrupted(runs_dir, runs)
+    jobs = study_jobs(study, runs, runs_dir)
+    print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
+          f"in {runs_dir}", file=sys.stderr)
+    if jobs:
+        domains, _claim = run_domains(args.domain_base, min(args.jobs, len(jobs)))   # held until the return
+        if isinstance(domains, str):
+            print(f"sweep: error: {domains}", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            executable = find_executable("mpc3_bringup", "scenario")
+        except ExecutableNotFoundError as exc:
+            print(f"sweep: error: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
+        outcomes = run_jobs(jobs, lambda job: [str(executable), job.scenario, "--bag", str(job.bag),
+                                               "--no-analysis", "--quiet", *limit],
+                            os.environ, domains, progress=not args.quiet, timeout=args.run_timeout)
+        record_outcomes(outcomes, runs_dir, args.figures)
+    records = [read_record(runs_dir, run) for run in runs]
+    facts = {"command": f"`{shlex.join(['sweep', *argv])}`", "git revision": f"`{git_revision(Path.cwd())}`",
+             "date": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+             "machine": machine_description(), "bags and logs": f"`{runs_dir}`"}
+    md, *_ = write_study_report(study, records, facts, args.out / "studies")
+    failed = [r for r in records if not r.ok]
+    print(f"study {study.name}: {len(records) - len(failed)} of {len(records)} runs ok; wrote {md}")
+    return EXIT_FAILED if failed else EXIT_OK

@@ -1,0 +1,88 @@
+"""Study files (config/studies/*.yaml): a grid of runs around a base scenario, one axis per parameter a design
+question sweeps (drivetrain, orientation, network, motor speed, any robot.yaml key), repeated with small
+perturbations of the insertion orientation."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from .base import Finite, NonNegative, Positive, StrictModel
+from .loader import load_model
+
+MAX_RUNS = 5000                    # a study larger than this is a mistake in its file, not a plan
+
+
+def _distinct(values: list[Any]) -> list[Any]:
+    if len({repr(v) for v in values}) != len(values):
+        raise ValueError(f"the values must be distinct, got {values}")
+    return values
+
+
+class StudyAxes(StrictModel):
+    """The swept parameters; an axis left out keeps the base scenario's value."""
+
+    drivetrain: Annotated[list[Literal["ood3", "rigid", "mrinspect", "predefined"]], Field(min_length=1)] | None = None
+    orientation_deg: Annotated[list[Finite], Field(min_length=1)] | None = None
+    network: Annotated[list[str], Field(min_length=1)] | None = None        # network files, as in a scenario
+    motor_speed: Annotated[list[Finite], Field(min_length=1)] | None = None  # rad/s, a constant command
+    robot: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)  # robot.yaml keys
+
+    @field_validator("drivetrain", "orientation_deg", "network", "motor_speed")
+    @classmethod
+    def _no_repeats(cls, values: list[Any] | None) -> list[Any] | None:
+        return None if values is None else _distinct(values)
+
+    @field_validator("robot")
+    @classmethod
+    def _robot_keys(cls, axes: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for key, values in axes.items():
+            if not key or any(not part for part in key.split(".")):
+                raise ValueError(f"{key!r}: a dotted key under `robot` (e.g. module.spring.stiffness)")
+            _distinct(values)
+        return axes
+
+    def sizes(self) -> dict[str, int]:
+        """Values per axis, in the order the runs are laid out."""
+        out = {name: len(v) for name in ("drivetrain", "orientation_deg", "network", "motor_speed")
+               if (v := getattr(self, name)) is not None}
+        out.update({f"robot.{key}": len(values) for key, values in self.robot.items()})
+        return out
+
+
+class Repeats(StrictModel):
+    """Each grid point `count` times, member k inserted at mu + (k - (count - 1) / 2) orientation_step_deg."""
+
+    count: Annotated[int, Field(ge=1, le=50, strict=True)] = 1
+    orientation_step_deg: NonNegative = 0.1
+
+
+class StudyStop(StrictModel):
+    """Stop conditions that replace the base scenario's for every run (None: the base's)."""
+
+    max_sim_time: Positive | None = None
+    max_wall_time: Positive | None = None
+
+
+class StudyConfig(StrictModel):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
+    description: str = ""
+    base: str = Field(min_length=1)       # a scenario name (config/scenarios/<name>.yaml) or file
+    axes: StudyAxes = StudyAxes()
+    repeats: Repeats = Repeats()
+    stop: StudyStop = StudyStop()
+
+    @model_validator(mode="after")
+    def _not_too_large(self) -> StudyConfig:
+        runs = math.prod(self.axes.sizes().values()) * self.repeats.count
+        if runs > MAX_RUNS:
+            raise ValueError(f"the grid has {runs} runs, more than the {MAX_RUNS} allowed")
+        return self
+
+
+def load_study(path: str | os.PathLike[str]) -> StudyConfig:
+    """Read and validate a study file (top-level key `study`)."""
+    return load_model(path, StudyConfig, root_key="study")

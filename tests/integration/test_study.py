@@ -1,0 +1,154 @@
+"""Design studies (mpc3_bringup.study): the grid file's checks, the expansion into runs with stable ids, each
+run's inputs, and a study interrupted and started again running only what it lacks (a stand-in `scenario`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from mpc3_bringup import study as st
+from mpc3_bringup import sweep
+from mpc3_common.config import ConfigError, config_dir, load_robot
+from mpc3_common.config.scenario import load_scenario
+from mpc3_common.config.study import StudyConfig, load_study
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def study_file(tmp_path: Path, body: dict) -> Path:
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump({"study": body}))
+    return path
+
+
+def test_the_shipped_studies_load_and_expand():
+    for path in sorted((config_dir() / "studies").glob("*.yaml")):
+        runs = st.expand(load_study(path))
+        assert runs and len({r.id for r in runs}) == len(runs), path
+
+
+@pytest.mark.parametrize(("axes", "key", "words"), [
+    ({"drivetrain": ["ood3", "tank"]}, "study.axes.drivetrain[1]", "ood3"),
+    ({"orientation_deg": [0.0, 0.0]}, "study.axes.orientation_deg", "distinct"),
+    ({"robot": {"module..k": [1]}}, "study.axes.robot", "dotted key"),
+    ({"motor_speed": []}, "study.axes.motor_speed", "at least 1"),
+    ({"orientation_deg": list(range(100)), "motor_speed": list(range(100))}, "study", "more than the 5000"),
+])
+def test_a_bad_study_names_its_key(tmp_path, axes, key, words):
+    with pytest.raises(ConfigError) as info:
+        load_study(study_file(tmp_path, {"name": "s", "base": "paper_mu0", "axes": axes}))
+    text = str(info.value)
+    assert f"{key}:" in text and words in text, text
+
+
+def test_the_grid_expands_with_stable_distinct_ids_and_centred_repeats():
+    study = StudyConfig.model_validate({"name": "g", "base": "paper_mu0", "axes": {
+        "drivetrain": ["ood3", "rigid"], "orientation_deg": [0.0, 30.0, 60.0],
+        "robot": {"module.spring.stiffness": [2800.0, 5600.0]}}, "repeats": {"count": 3, "orientation_step_deg": 0.1}})
+    runs = st.expand(study)
+    assert len(runs) == 2 * 3 * 2 * 3 and len({r.id for r in runs}) == len(runs)
+    assert [r.id for r in st.expand(study)] == [r.id for r in runs]                 # the same every time
+    assert runs[0].params == {"drivetrain": "ood3", "orientation_deg": 0.0, "robot.module.spring.stiffness": 2800.0,
+                              "repeat": 0, "d_mu_deg": -0.1}
+    assert [r.params["d_mu_deg"] for r in runs[:3]] == [-0.1, 0.0, 0.1]
+    assert all(r.id.startswith("g-") for r in runs)
+    # an id depends on the parameters only: the same point in a study with another axis order has the same id
+    other = StudyConfig.model_validate({"name": "g", "base": "paper_mu0", "axes": {
+        "orientation_deg": [60.0], "drivetrain": ["rigid"], "robot": {"module.spring.stiffness": [5600.0]}},
+        "repeats": {"count": 3}})
+    assert {r.id for r in st.expand(other)} <= {r.id for r in runs}
+
+
+def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
+    study = StudyConfig.model_validate({"name": "g", "base": "paper_mu30", "axes": {
+        "drivetrain": ["rigid"], "motor_speed": [6.0], "robot": {"module.spring.stiffness": [2800.0]}},
+        "repeats": {"count": 2, "orientation_step_deg": 0.2}, "stop": {"max_sim_time": 20.0}})
+    base = st.base_scenario(study)
+    run = st.expand(study)[0]
+    scenario = load_scenario(st.prepare(study, base, run, tmp_path))
+    assert scenario.name == run.id and scenario.drivetrain == "rigid"
+    assert scenario.orientation_deg == pytest.approx(30.0 - 0.1)
+    assert scenario.motor.kind == "constant" and scenario.motor.speed == 6.0
+    assert scenario.stop.max_sim_time == 20.0 and scenario.stop.stall_time == base.stop.stall_time
+    robot = load_robot(scenario.robot)
+    assert robot.module.spring.stiffness == 2800.0
+    assert robot.module.spring.pretension == load_robot(config_dir() / "robot.yaml").module.spring.pretension
+    bad = StudyConfig.model_validate({"name": "g", "base": "paper_mu30",
+                                      "axes": {"robot": {"module.spring.stiffness": [-1.0]}}})
+    with pytest.raises(ConfigError) as info:
+        st.prepare(bad, base, st.expand(bad)[0], tmp_path)
+    assert "robot.module.spring.stiffness" in str(info.value)
+
+
+FAKE_SCENARIO = """\
+#!{python}
+# A stand-in for the installed `scenario`: reads the run's scenario file, writes a synthetic bag, fails for rigid.
+import argparse, sys
+sys.path[:0] = {paths!r}
+import bagfactory as bf
+from mpc3_common.config import resolve_config_path, load_network
+from mpc3_common.config.scenario import load_scenario
+from mpc3_common.geometry import PipeNetwork
+p = argparse.ArgumentParser()
+p.add_argument("scenario"); p.add_argument("--bag"); p.add_argument("--max-sim-time", type=float)
+p.add_argument("--no-analysis", action="store_true"); p.add_argument("--quiet", action="store_true")
+a = p.parse_args()
+sc = load_scenario(a.scenario)
+print("ran", sc.name)
+if sc.drivetrain == "rigid":
+    print("scenario: error: " + sc.name + " failed: robot stalled", file=sys.stderr)
+    sys.exit(1)
+path = resolve_config_path(sc.network)
+net = PipeNetwork.from_config(load_network(path))
+bf.write_bag(a.bag, bf.constant_speed_run(net, 0.0, 0.05024, rate_hz=5.0),
+             bf.run_custom_data(path, sc.orientation_deg, drivetrain=sc.drivetrain, scenario=sc.name))
+"""
+
+
+@pytest.fixture
+def fake_install(tmp_path, monkeypatch) -> Path:
+    from conftest import SOURCE_PATH
+
+    prefix = tmp_path / "prefix"
+    exe = prefix / "lib" / "mpc3_bringup" / "scenario"
+    exe.parent.mkdir(parents=True)
+    exe.write_text(FAKE_SCENARIO.format(python=sys.executable,
+                                        paths=[str(REPO / "tests" / "integration"), *SOURCE_PATH.split(os.pathsep)]))
+    exe.chmod(0o755)
+    monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    return prefix
+
+
+def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp_path, fake_install, capsys):
+    path = study_file(tmp_path, {"name": "demo", "base": "paper_mu0", "axes": {
+        "drivetrain": ["ood3", "rigid"], "orientation_deg": [0.0, 30.0]}})
+    runs_dir, out = tmp_path / "runs", tmp_path / "docs"
+    args = [str(path), "--runs-dir", str(runs_dir), "--out", str(out), "--quiet", "--no-figures",
+            "--domain-base", "60"]
+    runs = st.expand(load_study(path))
+    # interrupted: one run done before, one with a bag but no outcome (killed while recording)
+    first = runs[0]
+    assert sweep.main(args) == sweep.EXIT_FAILED                    # the rigid runs fail (a result, not a crash)
+    err = capsys.readouterr().err
+    assert "4 runs, 0 done already, 4 to run" in err
+    for run in runs:
+        outcome = json.loads((runs_dir / run.id / st.OUTCOME).read_text())
+        assert outcome["ok"] == (run.params["drivetrain"] == "ood3"), outcome
+    (runs_dir / first.id / st.OUTCOME).unlink()                     # as if killed before its outcome was written
+    assert sweep.main(args) == sweep.EXIT_FAILED
+    err = capsys.readouterr().err
+    assert "4 runs, 1 done already, 3 to run" in err                # the failed rigid runs have no analysed bag
+    assert (runs_dir / first.id / "bag.interrupted-1").exists()     # the earlier bag is kept, not overwritten
+    assert "ran " + first.id in (runs_dir / first.id / "scenario.log").read_text()
+    md = (out / "studies" / "demo.md").read_text()
+    assert "## By drivetrain" in md and "## By orientation_deg" in md
+    assert md.count("`demo-") >= 4 + 2                              # every run, and the failed ones listed
+    assert "robot stalled" in md
+    rows = (out / "studies" / "demo_sections.csv").read_text().splitlines()
+    assert rows[0].startswith("id,drivetrain,orientation_deg,") and len(rows) > 1
+    assert {line.split(",")[1] for line in rows[1:]} == {"ood3"}    # only the analysed runs have rows
