@@ -147,6 +147,8 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     assert "ran " + first.id in (runs_dir / first.id / "scenario.log").read_text()
     md = (out / "studies" / "demo.md").read_text()
     assert "## By drivetrain" in md and "## By orientation_deg" in md
+    assert "| drivetrain | runs |" in md and "| orientation_deg | drivetrain | runs |" in md
+    assert md.count("| failed |") == 2 and md.count("| the end |") == 2
     assert md.count("`demo-") >= 4 + 2                              # every run, and the failed ones listed
     assert "robot stalled" in md
     rows = (out / "studies" / "demo_sections.csv").read_text().splitlines()

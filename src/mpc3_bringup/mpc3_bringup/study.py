@@ -124,6 +124,13 @@ class RunRecord:
     def metric(self, name: str) -> float:
         return METRICS[name][1](self)
 
+    @property
+    def result(self) -> str:
+        """"the end" (the body left the far end), "limit" (ran to another stop: the sim-time limit) or "failed"."""
+        if not self.ok:
+            return "failed"
+        return "the end" if self.summary.get("completed") == "True" else "limit"
+
 
 def _float(text: str | None) -> float:
     try:
@@ -145,7 +152,7 @@ def _finite_mean(values: Sequence[float]) -> float:
 METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
     "bend APE (%)": ("mean over the tracks of the APE of each track's mean speed in the bends",
                      lambda r: _finite_mean(_group(r, "bends", "ape_pct"))),
-    "bend max |slip|": ("the largest |mean slip ratio| of a track in the bends",
+    "bend max slip": ("the largest |mean slip ratio| of a track in the bends",
                         lambda r: max((abs(v) for v in _group(r, "bends", "slip_mean") if math.isfinite(v)),
                                       default=math.nan)),
     "friction work (J)": ("summed over the tracks and the bends", lambda r: sum(
@@ -208,19 +215,22 @@ def render_study(study: StudyConfig, records: Sequence[RunRecord], facts: Mappin
              *(f"- {k}: {v}" for k, v in facts.items()),
              f"- runs: {len(records)} ({' x '.join(f'{n} {a}' for a, n in study.axes.sizes().items()) or 'one'}"
              f"{f' x {study.repeats.count} repeats' if study.repeats.count > 1 else ''}); {analysed} analysed, "
-             f"{sum(1 for r in records if r.ok)} ran to their stop", "",
+             f"{sum(1 for r in records if r.result == 'the end')} reached the far end, "
+             f"{sum(1 for r in records if r.result == 'limit')} ran to the sim-time limit, "
+             f"{sum(1 for r in records if r.result == 'failed')} failed (a stall, a dead node)", "",
              "Metrics per run (the analysis's steady windows): " + "; ".join(
                  f"**{name}**: {what}" for name, (what, _) in METRICS.items()) + ".", ""]
     for axis in axes:
         rows = axis_rows(records, axis)
-        header = [axis, *(["drivetrain"] if "drivetrain" in rows[0] else []), "runs", *METRICS]
+        header = [axis, *(["drivetrain"] if axis != "drivetrain" and "drivetrain" in rows[0] else []), "runs",
+                  *METRICS]
         lines += [f"## By {axis}", "", markdown_table(header, [[_fmt(row[h]) for h in header] for row in rows]), ""]
     failed = [r for r in records if not r.ok]
-    lines += ["## Runs that did not reach their stop", ""]
+    lines += ["## Runs that failed", ""]
     lines += ([f"- `{r.run.id}` ({r.run.label}): {r.error}" for r in failed] if failed else ["None."]) + [""]
     lines += ["## Every run", "", markdown_table(
         ["id", *axes, "result", *METRICS],
-        [[f"`{r.run.id}`", *(_fmt(r.run.params.get(a, "")) for a in axes), "ok" if r.ok else "failed",
+        [[f"`{r.run.id}`", *(_fmt(r.run.params.get(a, "")) for a in axes), r.result,
           *(_fmt(r.metric(m)) if r.sections else "-" for m in METRICS)] for r in records]), ""]
     return "\n".join(lines)
 
@@ -235,9 +245,9 @@ def write_study_report(study: StudyConfig, records: Sequence[RunRecord], facts: 
     runs_csv = out_dir / f"{study.name}_runs.csv"
     with runs_csv.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["id", *params, "ok", "error", *METRICS])
+        writer.writerow(["id", *params, "result", "error", *METRICS])
         for r in records:
-            writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), r.ok, r.error,
+            writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), r.result, r.error,
                              *(repr(v) if math.isfinite(v := r.metric(m)) else "" for m in METRICS)])
     sections_csv = out_dir / f"{study.name}_sections.csv"
     columns = next((list(r.sections[0]) for r in records if r.sections), [])
