@@ -326,8 +326,7 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
 
     from mpc3_common.config.study import load_study
 
-    from .ros2run import ExecutableNotFoundError, find_executable
-    from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description, run_domains, run_jobs
+    from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description, ready_to_run, run_jobs
 
     study = load_study(study_path(args.study))
     runs = expand(study)
@@ -337,15 +336,11 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
     if jobs:
-        domains, _claim = run_domains(args.domain_base, min(args.jobs, len(jobs)))   # held until the return
-        if isinstance(domains, str):
-            print(f"sweep: error: {domains}", file=sys.stderr)
+        ready = ready_to_run(args.domain_base, min(args.jobs, len(jobs)))
+        if isinstance(ready, str):
+            print(f"sweep: error: {ready}", file=sys.stderr)
             return EXIT_USAGE
-        try:
-            executable = find_executable("mpc3_bringup", "scenario")
-        except ExecutableNotFoundError as exc:
-            print(f"sweep: error: {exc}", file=sys.stderr)
-            return EXIT_USAGE
+        domains, _claim, executable = ready        # the lock is held until the return
         limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
         outcomes = run_jobs(jobs, lambda job: [str(executable), job.scenario, "--bag", str(job.bag),
                                                "--no-analysis", "--quiet", *limit],

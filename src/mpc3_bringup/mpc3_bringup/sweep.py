@@ -343,6 +343,20 @@ def run_domains(domain_base: int | None, at_once: int) -> tuple[range | str, obj
     return range(domain_base, domain_base + at_once), None
 
 
+def ready_to_run(domain_base: int | None, at_once: int) -> tuple[range, object | None, Path] | str:
+    """(domains, their lock, the installed `scenario` executable) for `at_once` runs at a time, or the message
+    that says why not (a domain range past MAX_DOMAIN_ID, no installed executable)."""
+    from .ros2run import ExecutableNotFoundError, find_executable
+
+    domains, claim = run_domains(domain_base, at_once)
+    if isinstance(domains, str):
+        return domains
+    try:
+        return domains, claim, find_executable("mpc3_bringup", "scenario")
+    except ExecutableNotFoundError as exc:
+        return str(exc)
+
+
 @cli_main("sweep", input_errors=(DomainsBusyError,))
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
@@ -354,25 +368,18 @@ def main(argv: list[str] | None = None) -> int:
     from mpc3_common.config import config_dir
 
     from .results_report import write_results
-    from .ros2run import ExecutableNotFoundError, find_executable
 
     max_sim_time = args.max_sim_time if args.max_sim_time is not None else (QUICK_SIM_TIME if args.quick else None)
     runs_dir = args.runs_dir or Path("runs") / f"sweep-{dt.datetime.now().strftime('%Y%m%d-%H%M%S')}"
     jobs = job_matrix(args.drivetrains, args.orientations, runs_dir, config_dir() / "scenarios",
                       args.low_friction, args.obstacles)
-    domains, _claim = run_domains(args.domain_base, min(args.jobs, len(jobs)))   # the lock held until the return
-    if isinstance(domains, str):
-        print(f"sweep: error: {domains}", file=sys.stderr)
-        return EXIT_USAGE
+    ready = ready_to_run(args.domain_base, min(args.jobs, len(jobs)))
     existing = [j.bag for j in jobs if j.bag.exists()]
-    if existing:
-        print(f"sweep: error: {existing[0]}: bag exists already; choose another --runs-dir", file=sys.stderr)
+    if isinstance(ready, str) or existing:
+        why = ready if isinstance(ready, str) else f"{existing[0]}: bag exists already; choose another --runs-dir"
+        print(f"sweep: error: {why}", file=sys.stderr)
         return EXIT_USAGE
-    try:
-        executable = find_executable("mpc3_bringup", "scenario")
-    except ExecutableNotFoundError as exc:
-        print(f"sweep: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
+    domains, _claim, executable = ready            # the lock is held until the return
 
     runs_dir.mkdir(parents=True, exist_ok=True)
     date = dt.datetime.now().astimezone().isoformat(timespec="seconds")
