@@ -27,6 +27,12 @@ def raised_cosine(x: ArrayLike, half_width: float) -> FloatArray:
     return np.where(inside, 0.5 * (1.0 + np.cos(math.pi * np.clip(x_a / half_width, -1.0, 1.0))), 0.0)
 
 
+def grid(s: ArrayLike, theta: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """s and theta as float arrays broadcast to one shape: every feature's depth has that shape."""
+    s_a, theta_a = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+    return s_a, theta_a
+
+
 def wrap_angle(a: ArrayLike) -> FloatArray:
     """rad, wrapped to [-pi, pi)."""
     return (np.asarray(a, dtype=float) + math.pi) % (2.0 * math.pi) - math.pi
@@ -49,7 +55,7 @@ class WeldBead:
         return self.s - self.width / 2.0, self.s + self.width / 2.0
 
     def depth(self, s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
-        s_a, _ = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+        s_a, _ = grid(s, theta)
         return self.height * raised_cosine(s_a - self.s, self.width / 2.0)
 
 
@@ -72,7 +78,7 @@ class Deposit:
         return self.s - self.length / 2.0, self.s + self.length / 2.0
 
     def depth(self, s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
-        s_a, theta_a = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+        s_a, theta_a = grid(s, theta)
         return (self.height * raised_cosine(s_a - self.s, self.length / 2.0)
                 * raised_cosine(wrap_angle(theta_a - self.theta), self.angular_width / 2.0))
 
@@ -113,7 +119,7 @@ class Ovality:
         return np.where((s_a < lo) | (s_a > hi), 0.0, rise * fall)
 
     def depth(self, s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
-        s_a, theta_a = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+        s_a, theta_a = grid(s, theta)
         return -r * self.deviation * np.cos(2.0 * (theta_a - self.axis)) * self.blend(s_a)
 
 
@@ -140,7 +146,7 @@ class Reducer:
         return 0.5 * (1.0 - np.cos(math.pi * x))
 
     def depth(self, s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
-        s_a, _ = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+        s_a, _ = grid(s, theta)
         return (self.from_radius - self.to_radius) * self.progress(s_a)
 
 
@@ -159,7 +165,7 @@ def bore_radius(features: Sequence[WallFeature], s: ArrayLike, r: float) -> Floa
 
 def wall_depth(features: Sequence[WallFeature], s: ArrayLike, theta: ArrayLike, r: float) -> FloatArray:
     """m, how far the wall stands in from r at (s, theta), all features summed (negative: farther out)."""
-    s_a, theta_a = np.broadcast_arrays(np.asarray(s, dtype=float), np.asarray(theta, dtype=float))
+    s_a, theta_a = grid(s, theta)
     total = np.zeros(s_a.shape)
     for feature in features:
         total = total + feature.depth(s_a, theta_a, r)
