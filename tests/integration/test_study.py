@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from mpc3_bringup import dask_engine, sweep
 from mpc3_bringup import study as st
-from mpc3_bringup import sweep
 from mpc3_common.config import ConfigError, config_dir, load_robot
 from mpc3_common.config.scenario import load_scenario
 from mpc3_common.config.study import StudyConfig, load_study
@@ -121,6 +121,7 @@ def fake_install(tmp_path, monkeypatch) -> Path:
                                         paths=[str(REPO / "tests" / "integration"), *SOURCE_PATH.split(os.pathsep)]))
     exe.chmod(0o755)
     monkeypatch.setenv("AMENT_PREFIX_PATH", str(prefix))
+    monkeypatch.setenv(dask_engine.PURPOSE_VAR, "tests")      # the workers' domains: from the tests' range
     return prefix
 
 
@@ -128,8 +129,7 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     path = study_file(tmp_path, {"name": "demo", "base": "paper_mu0", "axes": {
         "drivetrain": ["ood3", "rigid"], "orientation_deg": [0.0, 30.0]}})
     runs_dir, out = tmp_path / "runs", tmp_path / "docs"
-    args = [str(path), "--runs-dir", str(runs_dir), "--out", str(out), "--quiet", "--no-figures",
-            "--domain-base", "60"]
+    args = [str(path), "--runs-dir", str(runs_dir), "--out", str(out), "--quiet", "--no-figures"]
     runs = st.expand(load_study(path))
     # interrupted: one run done before, one with a bag but no outcome (killed while recording)
     first = runs[0]
@@ -139,6 +139,7 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     for run in runs:
         outcome = json.loads((runs_dir / run.id / st.OUTCOME).read_text())
         assert outcome["ok"] == (run.params["drivetrain"] == "ood3"), outcome
+        assert outcome["worker"].startswith("tcp://") and bool(outcome["sections"]) == outcome["ok"]
     (runs_dir / first.id / st.OUTCOME).unlink()                     # as if killed before its outcome was written
     assert sweep.main(args) == sweep.EXIT_FAILED
     err = capsys.readouterr().err
@@ -154,3 +155,53 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     rows = (out / "studies" / "demo_sections.csv").read_text().splitlines()
     assert rows[0].startswith("id,drivetrain,orientation_deg,") and len(rows) > 1
     assert {line.split(",")[1] for line in rows[1:]} == {"ood3"}    # only the analysed runs have rows
+
+
+@pytest.mark.ros
+def test_a_study_through_a_real_scheduler_and_two_workers(tmp_path, node_env):
+    """`dask scheduler` and two `dask worker` processes on localhost, as a user starts them; a 4-run study (2
+    orientations x 2 drivetrains, cut to 15 s of sim) sent to them with --scheduler: both workers run runs, and
+    every run has its per-section rows."""
+    import subprocess
+
+    from distributed import Client
+
+    from conftest import wait_for
+
+    dask_cli = Path(sys.executable).with_name("dask")
+    env = {**node_env, dask_engine.PURPOSE_VAR: "tests"}
+    scheduler_file = tmp_path / "scheduler.json"
+    logs = [(tmp_path / f"{name}.log").open("wb") for name in ("scheduler", "worker1", "worker2")]
+    procs = [subprocess.Popen([str(dask_cli), "scheduler", "--scheduler-file", str(scheduler_file), "--host",
+                               "127.0.0.1", "--port", "0", "--no-dashboard"], env=env, stdout=logs[0],
+                              stderr=subprocess.STDOUT, cwd=tmp_path)]
+    try:
+        wait_for(scheduler_file.is_file, 60.0, what="the scheduler's file")
+        procs += [subprocess.Popen([str(dask_cli), "worker", "--scheduler-file", str(scheduler_file), "--nthreads",
+                                    "1", "--no-dashboard", "--name", f"w{k}"], env=env, stdout=logs[k],
+                                   stderr=subprocess.STDOUT, cwd=tmp_path) for k in (1, 2)]
+        with Client(scheduler_file=str(scheduler_file), timeout=60) as client:
+            client.wait_for_workers(2, timeout=120)
+            address = client.scheduler.address
+        path = study_file(tmp_path, {"name": "dask_demo", "base": "paper_mu0", "axes": {
+            "drivetrain": ["ood3", "mrinspect"], "orientation_deg": [0.0, 60.0]}})
+        out = tmp_path / "docs"
+        code = sweep.main([str(path), "--scheduler", address, "--runs-dir", str(tmp_path / "runs"), "--out",
+                           str(out), "--max-sim-time", "15", "--quiet", "--no-figures"])
+        assert code == sweep.EXIT_OK, (tmp_path / "docs" / "studies" / "dask_demo.md").read_text()
+        records = [st.read_record(tmp_path / "runs", run) for run in st.expand(load_study(path))]
+        assert all(r.ok and r.sections for r in records), [(r.run.id, r.error) for r in records]
+        workers = {r.worker for r in records}
+        assert len(workers) == 2, workers                         # both workers ran runs
+        md = (out / "studies" / "dask_demo.md").read_text()
+        assert all(f"`{w}`" in md for w in workers) and f"the Dask scheduler at `{address}`" in md
+    finally:
+        for proc in reversed(procs):
+            proc.terminate()
+        for proc in reversed(procs):
+            try:
+                proc.wait(30)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        for log in logs:
+            log.close()

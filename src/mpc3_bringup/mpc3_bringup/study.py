@@ -104,10 +104,18 @@ def prepare(study: StudyConfig, base: ScenarioConfig, run: StudyRun, runs_dir: P
     return path
 
 
+def read_outcome(runs_dir: Path, run: StudyRun) -> dict[str, Any] | None:
+    """<runs-dir>/<id>/outcome.json (ok, error, wall time, worker, the analysis's rows), None before it is written."""
+    try:
+        return json.loads((runs_dir / run.id / OUTCOME).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
 def is_done(runs_dir: Path, run: StudyRun) -> bool:
-    """The run has its outcome and an analysed bag: a study started again leaves it be."""
-    d = runs_dir / run.id
-    return (d / OUTCOME).is_file() and (d / "analysis" / "sections.csv").is_file()
+    """The run has its outcome and an analysed bag (its per-section rows): a study started again leaves it be."""
+    outcome = read_outcome(runs_dir, run)
+    return outcome is not None and bool(outcome.get("sections"))
 
 
 # ---------------------------------------------------------------------------------------------- report
@@ -118,6 +126,7 @@ class RunRecord:
     run: StudyRun
     ok: bool
     error: str
+    worker: str = ""                                               # the Dask worker that ran it
     sections: list[dict[str, str]] = field(default_factory=list)   # the analysis's sections.csv
     summary: dict[str, str] = field(default_factory=dict)          # its summary.csv row
 
@@ -163,19 +172,9 @@ METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
 
 
 def read_record(runs_dir: Path, run: StudyRun) -> RunRecord:
-    d = runs_dir / run.id
-    try:
-        outcome = json.loads((d / OUTCOME).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        outcome = {"ok": False, "error": "not run"}
-    record = RunRecord(run, bool(outcome.get("ok")), str(outcome.get("error", "")))
-    for name, target in (("sections.csv", "sections"), ("summary.csv", "summary")):
-        path = d / "analysis" / name
-        if path.is_file():
-            with path.open(newline="", encoding="utf-8") as fh:
-                rows = list(csv.DictReader(fh))
-            setattr(record, target, rows if target == "sections" else (rows[0] if rows else {}))
-    return record
+    outcome = read_outcome(runs_dir, run) or {"ok": False, "error": "not run"}
+    return RunRecord(run, bool(outcome.get("ok")), str(outcome.get("error", "")), str(outcome.get("worker", "")),
+                     list(outcome.get("sections") or []), dict(outcome.get("summary") or {}))
 
 
 def _fmt(x: Any) -> str:
@@ -228,10 +227,11 @@ def render_study(study: StudyConfig, records: Sequence[RunRecord], facts: Mappin
     failed = [r for r in records if not r.ok]
     lines += ["## Runs that failed", ""]
     lines += ([f"- `{r.run.id}` ({r.run.label}): {r.error}" for r in failed] if failed else ["None."]) + [""]
-    lines += ["## Every run", "", markdown_table(
-        ["id", *axes, "result", *METRICS],
-        [[f"`{r.run.id}`", *(_fmt(r.run.params.get(a, "")) for a in axes), r.result,
-          *(_fmt(r.metric(m)) if r.sections else "-" for m in METRICS)] for r in records]), ""]
+    workers = sorted({r.worker for r in records if r.worker})
+    lines += ["## Every run", "", f"Workers: {', '.join(f'`{w}`' for w in workers) or 'none'}.", "", markdown_table(
+        ["id", *axes, "result", "worker", *METRICS],
+        [[f"`{r.run.id}`", *(_fmt(r.run.params.get(a, "")) for a in axes), r.result, f"`{r.worker}`" if r.worker
+          else "-", *(_fmt(r.metric(m)) if r.sections else "-" for m in METRICS)] for r in records]), ""]
     return "\n".join(lines)
 
 
@@ -245,9 +245,9 @@ def write_study_report(study: StudyConfig, records: Sequence[RunRecord], facts: 
     runs_csv = out_dir / f"{study.name}_runs.csv"
     with runs_csv.open("w", newline="", encoding="utf-8") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["id", *params, "result", "error", *METRICS])
+        writer.writerow(["id", *params, "result", "error", "worker", *METRICS])
         for r in records:
-            writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), r.result, r.error,
+            writer.writerow([r.run.id, *(r.run.params.get(p, "") for p in params), r.result, r.error, r.worker,
                              *(repr(v) if math.isfinite(v := r.metric(m)) else "" for m in METRICS)])
     sections_csv = out_dir / f"{study.name}_sections.csv"
     columns = next((list(r.sections[0]) for r in records if r.sections), [])
@@ -261,13 +261,13 @@ def write_study_report(study: StudyConfig, records: Sequence[RunRecord], facts: 
 
 
 # ---------------------------------------------------------------------------------------------- running
-def study_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> list[Any]:
-    """A sweep Job per run that is not done yet, its inputs written (ConfigError for an override that does not
-    validate, before anything runs)."""
+def study_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> tuple[list[Any], dict[str, dict]]:
+    """(a sweep Job per run that is not done yet, each job's inputs: absolute path -> text), the inputs written
+    here too (ConfigError for an override that does not validate, before anything runs)."""
     from .sweep import Job
 
     base = base_scenario(study)
-    jobs = []
+    jobs, inputs = [], {}
     for run in runs:
         if is_done(runs_dir, run):
             continue
@@ -275,24 +275,17 @@ def study_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> 
         jobs.append(Job(len(jobs), run.id, "study", str(scenario), run.params.get("drivetrain", base.drivetrain),
                         float(run.params.get("orientation_deg", base.orientation_deg)), False,
                         runs_dir / run.id / "bag", runs_dir / run.id / "scenario.log"))
-    return jobs
+        inputs[run.id] = {str(p): p.read_text(encoding="utf-8") for p in sorted(scenario.parent.iterdir())}
+    return jobs, inputs
 
 
-def record_outcomes(outcomes: Sequence[Any], runs_dir: Path, figures: bool) -> None:
-    """Analyse each new bag into <run>/analysis and write <run>/outcome.json (a failed run's bag is analysed too:
-    a stall is a result)."""
-    from mpc3_monitor.analysis import AnalysisError, AnalysisOptions, analyze_bags
-
-    for outcome in outcomes:
-        job = outcome.job
-        error = outcome.error
-        if job.bag.exists():
-            try:
-                analyze_bags([job.bag], runs_dir / job.name / "analysis", AnalysisOptions(figures=figures))
-            except AnalysisError as exc:
-                error = error or f"analysis: {str(exc).splitlines()[0]}"
-        (runs_dir / job.name / OUTCOME).write_text(json.dumps(
-            {"ok": outcome.ok, "error": error, "wall_time_s": outcome.wall_time}, indent=1), encoding="utf-8")
+def write_outcome(runs_dir: Path, result: Any) -> None:
+    """<runs-dir>/<id>/outcome.json from a dask_engine.TaskResult."""
+    path = runs_dir / result.name / OUTCOME
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"ok": result.ok, "error": result.error, "wall_time_s": result.wall_time,
+                                "worker": result.worker, "sections": result.sections, "summary": result.summary},
+                               indent=1), encoding="utf-8")
 
 
 def study_path(text: str) -> Path:
@@ -303,53 +296,52 @@ def study_path(text: str) -> Path:
     return resolve_config_path(p) if p.suffix in (".yaml", ".yml") else config_dir() / "studies" / f"{text}.yaml"
 
 
-def set_aside_interrupted(runs_dir: Path, runs: Sequence[StudyRun]) -> list[Path]:
-    """A run that is not done but has a bag was interrupted: its bag moves to bag.interrupted-<n> (recorded data is
-    never deleted) so that the run can record again."""
-    moved = []
-    for run in runs:
-        bag = runs_dir / run.id / "bag"
-        if bag.exists() and not is_done(runs_dir, run):
-            n = 1
-            while bag.with_name(f"bag.interrupted-{n}").exists():
-                n += 1
-            moved.append(bag.rename(bag.with_name(f"bag.interrupted-{n}")))
-    return moved
+def set_aside(bag: Path) -> Path | None:
+    """An interrupted run's bag (the run is not done, yet its bag exists) moves to bag.interrupted-<n>: recorded
+    data is never deleted, and the run records again."""
+    if not bag.exists():
+        return None
+    n = 1
+    while bag.with_name(f"bag.interrupted-{n}").exists():
+        n += 1
+    return bag.rename(bag.with_name(f"bag.interrupted-{n}"))
 
 
 def study_main(args: Any, argv: Sequence[str]) -> int:
-    """`sweep STUDY`: run what the study still lacks, then write its report from every run's files."""
+    """`sweep STUDY`: run what the study still lacks on a Dask cluster (a LocalCluster of --jobs workers, or the one
+    at --scheduler), then write its report from every run's outcome."""
     import datetime as dt
-    import os
     import shlex
     import sys
 
+    from distributed import Client
+
     from mpc3_common.config.study import load_study
 
-    from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description, ready_to_run, run_jobs
+    from .dask_engine import local_cluster, run_on_cluster
+    from .sweep import EXIT_FAILED, EXIT_OK, git_revision, machine_description
 
     study = load_study(study_path(args.study))
     runs = expand(study)
-    runs_dir = args.runs_dir or Path("runs") / f"study-{study.name}"
-    set_aside_interrupted(runs_dir, runs)
-    jobs = study_jobs(study, runs, runs_dir)
+    runs_dir = (args.runs_dir or Path("runs") / f"study-{study.name}").resolve()
+    jobs, inputs = study_jobs(study, runs, runs_dir)
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
     if jobs:
-        ready = ready_to_run(args.domain_base, min(args.jobs, len(jobs)))
-        if isinstance(ready, str):
-            print(f"sweep: error: {ready}", file=sys.stderr)
-            return EXIT_USAGE
-        domains, _claim, executable = ready        # the lock is held until the return
-        limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
-        outcomes = run_jobs(jobs, lambda job: [str(executable), job.scenario, "--bag", str(job.bag),
-                                               "--no-analysis", "--quiet", *limit],
-                            os.environ, domains, progress=not args.quiet, timeout=args.run_timeout)
-        record_outcomes(outcomes, runs_dir, args.figures)
+        cluster = None if args.scheduler else local_cluster(min(args.jobs, len(jobs)))
+        with Client(args.scheduler or cluster) as client:
+            limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
+            for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, args.figures,
+                                         progress=not args.quiet):
+                write_outcome(runs_dir, result)
+        if cluster is not None:
+            cluster.close()
     records = [read_record(runs_dir, run) for run in runs]
     facts = {"command": f"`{shlex.join(['sweep', *argv])}`", "git revision": f"`{git_revision(Path.cwd())}`",
              "date": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
-             "machine": machine_description(), "bags and logs": f"`{runs_dir}`"}
+             "machine": machine_description(), "bags and logs": f"`{runs_dir}`",
+             "engine": f"the Dask scheduler at `{args.scheduler}`" if args.scheduler else
+             f"a Dask LocalCluster of {min(args.jobs, max(len(jobs), 1))} workers"}
     md, *_ = write_study_report(study, records, facts, args.out / "studies")
     failed = [r for r in records if not r.ok]
     print(f"study {study.name}: {len(records) - len(failed)} of {len(records)} runs ok; wrote {md}")

@@ -294,6 +294,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", nargs="?", help="a study file (config/studies/*.yaml, or a name like spring_stiffness): "
                    "its grid instead of the paper sweep, its report in <out>/studies/ (the matrix options do not "
                    "apply)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="with a study: the Dask scheduler to send its runs to "
+                   "(tcp://HOST:PORT); default: a LocalCluster of --jobs workers on this machine")
     p.add_argument("--drivetrains", type=_drivetrains, default=list(DRIVETRAINS),
                    help=f"comma-separated (default: {','.join(DRIVETRAINS)})")
     p.add_argument("--orientations", type=_orientations, default=list(ORIENTATIONS_DEG),
