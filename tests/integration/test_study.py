@@ -155,6 +155,13 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     rows = (out / "studies" / "demo_sections.csv").read_text().splitlines()
     assert rows[0].startswith("id,drivetrain,orientation_deg,") and len(rows) > 1
     assert {line.split(",")[1] for line in rows[1:]} == {"ood3"}    # only the analysed runs have rows
+    # the figures: one per axis, linked from its table
+    records = [st.read_record(runs_dir, run) for run in runs]
+    st.write_study_report(load_study(path), records, {}, tmp_path / "figs")
+    md = (tmp_path / "figs" / "demo.md").read_text()
+    for axis in ("drivetrain", "orientation_deg"):
+        assert (tmp_path / "figs" / "figures" / f"demo_{axis}.png").stat().st_size > 10_000
+        assert f"](figures/demo_{axis}.png)" in md
 
 
 @pytest.mark.ros
