@@ -1,5 +1,7 @@
-"""Design studies (mpc3_bringup.study): the grid file's checks, the expansion into runs with stable ids, each
-run's inputs, and a study interrupted and started again running only what it lacks (a stand-in `scenario`)."""
+"""Design studies: the grid file's checks, the expansion into runs with stable ids (mpc3_common.study_grid), each
+run's inputs (mpc3_bringup.study), a study interrupted and started again running only what it lacks (a stand-in
+`scenario` on a LocalCluster), the report (mpc3_monitor.analysis.study_report), and a real scheduler with two
+workers."""
 
 from __future__ import annotations
 
@@ -16,6 +18,8 @@ from mpc3_bringup import study as st
 from mpc3_common.config import ConfigError, config_dir, load_robot
 from mpc3_common.config.scenario import load_scenario
 from mpc3_common.config.study import StudyConfig, load_study
+from mpc3_common.study_grid import expand
+from mpc3_monitor.analysis import study_report as sr
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -28,7 +32,7 @@ def study_file(tmp_path: Path, body: dict) -> Path:
 
 def test_the_shipped_studies_load_and_expand():
     for path in sorted((config_dir() / "studies").glob("*.yaml")):
-        runs = st.expand(load_study(path))
+        runs = expand(load_study(path))
         assert runs and len({r.id for r in runs}) == len(runs), path
 
 
@@ -50,9 +54,9 @@ def test_the_grid_expands_with_stable_distinct_ids_and_centred_repeats():
     study = StudyConfig.model_validate({"name": "g", "base": "paper_mu0", "axes": {
         "drivetrain": ["ood3", "rigid"], "orientation_deg": [0.0, 30.0, 60.0],
         "robot": {"module.spring.stiffness": [2800.0, 5600.0]}}, "repeats": {"count": 3, "orientation_step_deg": 0.1}})
-    runs = st.expand(study)
+    runs = expand(study)
     assert len(runs) == 2 * 3 * 2 * 3 and len({r.id for r in runs}) == len(runs)
-    assert [r.id for r in st.expand(study)] == [r.id for r in runs]                 # the same every time
+    assert [r.id for r in expand(study)] == [r.id for r in runs]                 # the same every time
     assert runs[0].params == {"drivetrain": "ood3", "orientation_deg": 0.0, "robot.module.spring.stiffness": 2800.0,
                               "repeat": 0, "d_mu_deg": -0.1}
     assert [r.params["d_mu_deg"] for r in runs[:3]] == [-0.1, 0.0, 0.1]
@@ -61,7 +65,7 @@ def test_the_grid_expands_with_stable_distinct_ids_and_centred_repeats():
     other = StudyConfig.model_validate({"name": "g", "base": "paper_mu0", "axes": {
         "orientation_deg": [60.0], "drivetrain": ["rigid"], "robot": {"module.spring.stiffness": [5600.0]}},
         "repeats": {"count": 3}})
-    assert {r.id for r in st.expand(other)} <= {r.id for r in runs}
+    assert {r.id for r in expand(other)} <= {r.id for r in runs}
 
 
 def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
@@ -69,7 +73,7 @@ def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
         "drivetrain": ["rigid"], "motor_speed": [6.0], "robot": {"module.spring.stiffness": [2800.0]}},
         "repeats": {"count": 2, "orientation_step_deg": 0.2}, "stop": {"max_sim_time": 20.0}})
     base = st.base_scenario(study)
-    run = st.expand(study)[0]
+    run = expand(study)[0]
     scenario = load_scenario(st.prepare(study, base, run, tmp_path))
     assert scenario.name == run.id and scenario.drivetrain == "rigid"
     assert scenario.orientation_deg == pytest.approx(30.0 - 0.1)
@@ -81,7 +85,7 @@ def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
     bad = StudyConfig.model_validate({"name": "g", "base": "paper_mu30",
                                       "axes": {"robot": {"module.spring.stiffness": [-1.0]}}})
     with pytest.raises(ConfigError) as info:
-        st.prepare(bad, base, st.expand(bad)[0], tmp_path)
+        st.prepare(bad, base, expand(bad)[0], tmp_path)
     assert "robot.module.spring.stiffness" in str(info.value)
 
 
@@ -130,17 +134,17 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
         "drivetrain": ["ood3", "rigid"], "orientation_deg": [0.0, 30.0]}})
     runs_dir, out = tmp_path / "runs", tmp_path / "docs"
     args = [str(path), "--runs-dir", str(runs_dir), "--out", str(out), "--quiet", "--no-figures"]
-    runs = st.expand(load_study(path))
+    runs = expand(load_study(path))
     # interrupted: one run done before, one with a bag but no outcome (killed while recording)
     first = runs[0]
     assert sweep.main(args) == sweep.EXIT_FAILED                    # the rigid runs fail (a result, not a crash)
     err = capsys.readouterr().err
     assert "4 runs, 0 done already, 4 to run" in err
     for run in runs:
-        outcome = json.loads((runs_dir / run.id / st.OUTCOME).read_text())
+        outcome = json.loads((runs_dir / run.id / sr.OUTCOME).read_text())
         assert outcome["ok"] == (run.params["drivetrain"] == "ood3"), outcome
         assert outcome["worker"].startswith("tcp://") and bool(outcome["sections"]) == outcome["ok"]
-    (runs_dir / first.id / st.OUTCOME).unlink()                     # as if killed before its outcome was written
+    (runs_dir / first.id / sr.OUTCOME).unlink()                     # as if killed before its outcome was written
     assert sweep.main(args) == sweep.EXIT_FAILED
     err = capsys.readouterr().err
     assert "4 runs, 1 done already, 3 to run" in err                # the failed rigid runs have no analysed bag
@@ -155,9 +159,23 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     rows = (out / "studies" / "demo_sections.csv").read_text().splitlines()
     assert rows[0].startswith("id,drivetrain,orientation_deg,") and len(rows) > 1
     assert {line.split(",")[1] for line in rows[1:]} == {"ood3"}    # only the analysed runs have rows
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(out / "studies" / "demo_sections.parquet")
+    assert table.num_rows == len(rows) - 1 and table.column_names == rows[0].split(",")
+    assert str(table.schema.field("sim_mean_mps").type) == "double" and str(table.schema.field("drivetrain").type) \
+        == "string"
+    # analyze rebuilds the report from the bags alone: the same rows as the workers sent
+    before = {run.id: sr.read_record(runs_dir, run).sections for run in runs}
+    from mpc3_monitor import analyze
+
+    assert analyze.main(["--study", str(path), str(runs_dir), "--out", str(tmp_path / "rebuilt"), "--quiet",
+                         "--no-figures"]) == 0
+    assert {run.id: sr.read_record(runs_dir, run).sections for run in runs} == before
+    assert "## By drivetrain" in (tmp_path / "rebuilt" / "demo.md").read_text()
     # the figures: one per axis, linked from its table
-    records = [st.read_record(runs_dir, run) for run in runs]
-    st.write_study_report(load_study(path), records, {}, tmp_path / "figs")
+    records = [sr.read_record(runs_dir, run) for run in runs]
+    sr.write_study_report(load_study(path), records, {}, tmp_path / "figs")
     md = (tmp_path / "figs" / "demo.md").read_text()
     for axis in ("drivetrain", "orientation_deg"):
         assert (tmp_path / "figs" / "figures" / f"demo_{axis}.png").stat().st_size > 10_000
@@ -196,7 +214,7 @@ def test_a_study_through_a_real_scheduler_and_two_workers(tmp_path, node_env):
         code = sweep.main([str(path), "--scheduler", address, "--runs-dir", str(tmp_path / "runs"), "--out",
                            str(out), "--max-sim-time", "15", "--quiet", "--no-figures"])
         assert code == sweep.EXIT_OK, (tmp_path / "docs" / "studies" / "dask_demo.md").read_text()
-        records = [st.read_record(tmp_path / "runs", run) for run in st.expand(load_study(path))]
+        records = [sr.read_record(tmp_path / "runs", run) for run in expand(load_study(path))]
         assert all(r.ok and r.sections for r in records), [(r.run.id, r.error) for r in records]
         workers = {r.worker for r in records}
         assert len(workers) == 2, workers                         # both workers ran runs

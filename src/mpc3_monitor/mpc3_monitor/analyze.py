@@ -40,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="|slip ratio| above which a track slips or drags (default 0.05)")
     p.add_argument("--min-normal-force", type=non_negative_float, default=1.0, metavar="N",
                    help="normal force below which a track has no contact (default 1 N)")
+    p.add_argument("--study", metavar="FILE", help="rebuild a design study's report from its bags alone: BAG is then "
+                   "the study's runs folder (<runs>/<id>/bag), the report goes to --out (default <runs>/report)")
     p.add_argument("--whole-bag", action="store_true",
                    help="analyse every sample; by default the analysis ends where the scenario runner stops a "
                         "run: at the first sample past the far end, or at its stall verdict (the bag's scenario)")
@@ -51,6 +53,8 @@ def main(args: Sequence[str] | None = None) -> int:
     parsed = build_parser().parse_args(list(sys.argv[1:] if args is None else args))
     if parsed.measured_mu and parsed.orientation_deg is not None:
         raise UsageError("--measured-mu and --orientation-deg exclude each other")
+    if parsed.study is not None:
+        return rebuild_study(parsed, list(sys.argv[1:] if args is None else args))
     from .analysis import analyze_bags, print_report
 
     options = AnalysisOptions(
@@ -62,6 +66,34 @@ def main(args: Sequence[str] | None = None) -> int:
     report = analyze_bags(parsed.bags, parsed.out, options)
     if not parsed.quiet:
         print_report(report)
+    return EXIT_OK
+
+
+def rebuild_study(parsed: argparse.Namespace, argv: list[str]) -> int:
+    """`analyze --study FILE RUNS`: every run's bag analysed again, its outcome rewritten, the report written."""
+    import datetime as dt
+    import shlex
+    from pathlib import Path
+
+    from mpc3_common.config.study import load_study, study_file
+    from mpc3_common.study_grid import expand
+
+    from .analysis.study_report import read_record, rebuild_outcomes, write_study_report
+
+    if len(parsed.bags) != 1:
+        raise UsageError("--study takes one folder: the study's runs (<runs>/<id>/bag)")
+    study = load_study(study_file(parsed.study))
+    runs_dir = Path(parsed.bags[0])
+    if not runs_dir.is_dir():
+        raise AnalysisError(f"{runs_dir}: not a folder")
+    analysed = rebuild_outcomes(study, runs_dir, figures=not parsed.no_figures)
+    records = [read_record(runs_dir, run) for run in expand(study)]
+    facts = {"command": f"`{shlex.join(['analyze', *argv])}`", "bags": f"`{runs_dir}` ({analysed} analysed again)",
+             "date": dt.datetime.now().astimezone().isoformat(timespec="seconds")}
+    md, *_ = write_study_report(study, records, facts, Path(parsed.out) if parsed.out else runs_dir / "report",
+                                figures=not parsed.no_figures)
+    if not parsed.quiet:
+        print(f"study {study.name}: {analysed} of {len(records)} bags analysed; wrote {md}")
     return EXIT_OK
 
 

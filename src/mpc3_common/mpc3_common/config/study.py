@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
@@ -81,6 +82,14 @@ class StudyConfig(StrictModel):
         if runs > MAX_RUNS:
             raise ValueError(f"the grid has {runs} runs, more than the {MAX_RUNS} allowed")
         return self
+
+
+def study_file(text: str) -> Path:
+    """A study file: a path (.yaml / .yml), or a name in config/studies/."""
+    from .loader import config_dir, resolve_config_path
+
+    p = Path(text)
+    return resolve_config_path(p) if p.suffix in (".yaml", ".yml") else config_dir() / "studies" / f"{text}.yaml"
 
 
 def load_study(path: str | os.PathLike[str]) -> StudyConfig:

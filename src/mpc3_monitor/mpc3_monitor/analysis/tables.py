@@ -169,7 +169,7 @@ FEATURE_LEGEND = (
     "slip distance, friction work and the motor's peak torque there.")
 
 
-def _csv_value(value: Any) -> Any:
+def csv_cell(value: Any) -> Any:
     if isinstance(value, float | np.floating):
         return "" if not math.isfinite(float(value)) else repr(float(value))
     if isinstance(value, np.integer):
@@ -184,7 +184,7 @@ def write_csv(rows: Iterable[dict[str, Any]], columns: Sequence[str], path: Path
         writer = csv.writer(fh)
         writer.writerow(columns)
         for row in rows:
-            writer.writerow([_csv_value(row.get(c)) for c in columns])
+            writer.writerow([csv_cell(row.get(c)) for c in columns])
     return path
 
 
