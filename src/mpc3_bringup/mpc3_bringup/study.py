@@ -137,9 +137,11 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     records = [read_record(runs_dir, run) for run in runs]
     facts = {"command": f"`{shlex.join(['sweep', *argv])}`", "git revision": f"`{git_revision(Path.cwd())}`",
              "date": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
-             "machine": machine_description(), "bags and logs": f"`{_shown(runs_dir)}`",
-             "engine": f"the Dask scheduler at `{args.scheduler}`" if args.scheduler else
-             f"a Dask LocalCluster of {min(args.jobs, max(len(jobs), 1))} workers"}
+             "machine": machine_description(), "bags and logs": f"`{_shown(runs_dir)}`"}
+    if jobs:
+        facts["engine of the runs this call made"] = (
+            f"the Dask scheduler at `{args.scheduler}`" if args.scheduler
+            else f"a Dask LocalCluster of {min(args.jobs, len(jobs))} workers")
     md, *_ = write_study_report(study, records, facts, args.out / "studies", figures=args.figures)
     failed = [r for r in records if not r.ok]
     print(f"study {study.name}: {len(records) - len(failed)} of {len(records)} runs ok; wrote {md}")
