@@ -230,3 +230,12 @@ def test_a_study_through_a_real_scheduler_and_two_workers(tmp_path, node_env):
                 proc.kill()
         for log in logs:
             log.close()
+
+
+def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(st, "SCHEDULER_TIMEOUT", 2.0)
+    path = study_file(tmp_path, {"name": "lost", "base": "paper_mu0", "axes": {"drivetrain": ["ood3"]}})
+    code = sweep.main([str(path), "--scheduler", "tcp://127.0.0.1:9", "--runs-dir", str(tmp_path / "runs"),
+                       "--out", str(tmp_path / "docs"), "--quiet"])
+    assert code == sweep.EXIT_USAGE
+    assert "cannot reach the Dask scheduler" in capsys.readouterr().err

@@ -20,6 +20,8 @@ from mpc3_common.config.study import StudyConfig
 from mpc3_common.study_grid import StudyRun, expand
 from mpc3_monitor.analysis.study_report import is_done, read_record, write_outcome, write_study_report
 
+SCHEDULER_TIMEOUT = 30.0   # s, to reach a --scheduler
+
 
 def base_scenario(study: StudyConfig) -> ScenarioConfig:
     from .scenario import scenario_path
@@ -117,7 +119,7 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     from mpc3_common.config.study import load_study, study_file
 
     from .dask_engine import local_cluster, run_on_cluster
-    from .sweep import EXIT_FAILED, EXIT_OK, git_revision, machine_description
+    from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description
 
     study = load_study(study_file(args.study))
     runs = expand(study)
@@ -127,7 +129,13 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
           f"in {runs_dir}", file=sys.stderr)
     if jobs:
         cluster = None if args.scheduler else local_cluster(min(args.jobs, len(jobs)))
-        with Client(args.scheduler or cluster) as client:
+        try:
+            client = Client(args.scheduler or cluster, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            print(f"sweep: error: --scheduler {args.scheduler}: cannot reach the Dask scheduler: {exc}",
+                  file=sys.stderr)
+            return EXIT_USAGE
+        with client:
             limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
             for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, args.figures,
                                          progress=not args.quiet):
