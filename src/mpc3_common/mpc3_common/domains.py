@@ -20,7 +20,7 @@ MAX_DOMAIN_ID = 101          # the largest ROS_DOMAIN_ID whose DDS ports are val
 # 0 stays the users' (the ROS 2 default); the rest is split by purpose
 RANGES: dict[str, range] = {
     "tests": range(1, 40),          # make test / make test-slow: each session locks a block of its own
-    "sweep": range(40, 72),         # make sweep: one id per run
+    "sweep": range(40, 72),         # make sweep and the studies: one id per run at once
     "validation": range(72, 90),    # the validation matrix
     "bench": range(90, MAX_DOMAIN_ID + 1),
 }
