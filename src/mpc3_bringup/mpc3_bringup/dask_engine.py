@@ -10,7 +10,6 @@ has its task run again on another one, once (the scheduler's `distributed.schedu
 
 from __future__ import annotations
 
-import csv
 import logging
 import os
 import sys
@@ -48,20 +47,14 @@ def worker_domain() -> int:
     return _claim.ids[0]
 
 
-def _rows(path: Path) -> list[dict[str, str]]:
-    if not path.is_file():
-        return []
-    with path.open(newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
-
-
 def run_task(job: Any, inputs: Mapping[str, str], extra_args: Sequence[str], timeout: float | None,
              figures: bool) -> TaskResult:
     """On a worker: write the run's inputs (absolute path -> text) where the job's scenario expects them, run the
     installed `scenario` on this worker's domain, analyse the bag into <run>/analysis, and return the result."""
     from distributed import get_worker
 
-    from mpc3_monitor.analysis import AnalysisError, AnalysisOptions, analyze_bags
+    from mpc3_monitor.analysis import AnalysisError
+    from mpc3_monitor.analysis.study_report import analyse_run
 
     from .ros2run import ExecutableNotFoundError, find_executable
     from .study import set_aside
@@ -78,16 +71,13 @@ def run_task(job: Any, inputs: Mapping[str, str], extra_args: Sequence[str], tim
         return TaskResult(job.name, False, str(exc), 0.0, worker)
     argv = [str(executable), job.scenario, "--bag", str(job.bag), "--no-analysis", "--quiet", *extra_args]
     outcome = run_job(job, argv, job_env(os.environ, worker_domain()), timeout)
-    error = outcome.error
-    analysis = job.bag.parent / "analysis"
-    if job.bag.exists():
+    error, sections, summary = outcome.error, [], {}
+    if job.bag.exists():                      # a failed run's bag is analysed too: a stall is a result
         try:
-            analyze_bags([job.bag], analysis, AnalysisOptions(figures=figures))
+            _, sections, summary = analyse_run(job.bag, figures)
         except AnalysisError as exc:
             error = error or f"analysis: {str(exc).splitlines()[0]}"
-    summary = _rows(analysis / "summary.csv")
-    return TaskResult(job.name, outcome.ok, error, outcome.wall_time, worker, _rows(analysis / "sections.csv"),
-                      summary[0] if summary else {})
+    return TaskResult(job.name, outcome.ok, error, outcome.wall_time, worker, sections, summary)
 
 
 def local_cluster(workers: int) -> Any:

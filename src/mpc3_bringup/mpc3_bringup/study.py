@@ -128,20 +128,23 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
     if jobs:
-        cluster = None if args.scheduler else local_cluster(min(args.jobs, len(jobs)))
+        at_once = min(args.jobs, len(jobs))
+        cluster = None if args.scheduler else local_cluster(at_once)
         try:
-            client = Client(args.scheduler or cluster, timeout=SCHEDULER_TIMEOUT)
-        except (OSError, TimeoutError) as exc:
-            print(f"sweep: error: --scheduler {args.scheduler}: cannot reach the Dask scheduler: {exc}",
-                  file=sys.stderr)
-            return EXIT_USAGE
-        with client:
-            limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
-            for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, args.figures,
-                                         progress=not args.quiet):
-                record_result(runs_dir, result)
-        if cluster is not None:
-            cluster.close()
+            try:
+                client = Client(args.scheduler or cluster, timeout=SCHEDULER_TIMEOUT)
+            except (OSError, TimeoutError) as exc:
+                print(f"sweep: error: --scheduler {args.scheduler}: cannot reach the Dask scheduler: {exc}",
+                      file=sys.stderr)
+                return EXIT_USAGE
+            with client:
+                limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
+                for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, args.figures,
+                                             progress=not args.quiet):
+                    record_result(runs_dir, result)
+        finally:
+            if cluster is not None:
+                cluster.close()
     records = [read_record(runs_dir, run) for run in runs]
     facts = {"command": f"`{shlex.join(['sweep', *argv])}`", "git revision": f"`{git_revision(Path.cwd())}`",
              "date": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
@@ -149,7 +152,7 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     if jobs:
         facts["engine of the runs this call made"] = (
             f"the Dask scheduler at `{args.scheduler}`" if args.scheduler
-            else f"a Dask LocalCluster of {min(args.jobs, len(jobs))} workers")
+            else f"a Dask LocalCluster of {at_once} workers")
     md, *_ = write_study_report(study, records, facts, args.out / "studies", figures=args.figures)
     failed = [r for r in records if not r.ok]
     print(f"study {study.name}: {len(records) - len(failed)} of {len(records)} runs ok; wrote {md}")

@@ -12,8 +12,6 @@ from typing import Any
 
 from .config.study import StudyConfig
 
-PARAMETER_COLUMNS = ("drivetrain", "orientation_deg", "network", "motor_speed")
-
 
 @dataclass(frozen=True)
 class StudyRun:
@@ -35,9 +33,7 @@ def run_id(study: str, params: Mapping[str, Any]) -> str:
 
 def expand(study: StudyConfig) -> list[StudyRun]:
     """Every combination of the axes' values, each `repeats.count` times; the first axis varies slowest."""
-    axes: list[tuple[str, list[Any]]] = [(name, values) for name in PARAMETER_COLUMNS
-                                         if (values := getattr(study.axes, name)) is not None]
-    axes += [(f"robot.{key}", values) for key, values in study.axes.robot.items()]
+    axes = study.axes.swept()
     rep = study.repeats
     runs = []
     for combo in itertools.product(*(values for _, values in axes)):

@@ -46,12 +46,16 @@ class StudyAxes(StrictModel):
             _distinct(values)
         return axes
 
+    def swept(self) -> list[tuple[str, list[Any]]]:
+        """(axis name, its values) of every axis the file gives, in the order the runs are laid out (the first
+        varies slowest); a robot key's axis is named robot.<key>."""
+        out = [(name, values) for name in ("drivetrain", "orientation_deg", "network", "motor_speed")
+               if (values := getattr(self, name)) is not None]
+        return out + [(f"robot.{key}", values) for key, values in self.robot.items()]
+
     def sizes(self) -> dict[str, int]:
         """Values per axis, in the order the runs are laid out."""
-        out = {name: len(v) for name in ("drivetrain", "orientation_deg", "network", "motor_speed")
-               if (v := getattr(self, name)) is not None}
-        out.update({f"robot.{key}": len(values) for key, values in self.robot.items()})
-        return out
+        return {name: len(values) for name, values in self.swept()}
 
 
 class Repeats(StrictModel):
