@@ -47,7 +47,6 @@ LOW_FRICTION_SCENARIO = "low_friction_mu0"
 # wall features: the paper network with weld beads or a deposit, a level reducer (config/networks/)
 OBSTACLE_SCENARIOS = ("weld_bead_mu0", "weld_bead_mu60", "deposit_under_track", "deposit_between_tracks",
                       "reducer_mu0")
-DOMAIN_BASE = RANGES["sweep"].start
 QUICK_SIM_TIME = 6.0  # s, --quick
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -50,12 +51,9 @@ def _nan3() -> np.ndarray:
     return np.full(3, np.nan)
 
 
-def _peak(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    return np.nanmax(x[mask], axis=0) if np.any(mask) and np.any(np.isfinite(x[mask])) else _nan3()
-
-
-def _median(x: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    return np.nanmedian(x[mask], axis=0) if np.any(mask) and np.any(np.isfinite(x[mask])) else _nan3()
+def _over(reduce: Any, x: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """reduce (np.nanmax, np.nanmin, np.nanmedian) of the samples in `mask` along time; NaN without a finite one."""
+    return reduce(x[mask], axis=0) if np.any(mask) and np.any(np.isfinite(x[mask])) else _nan3()
 
 
 def feature_crossings(features: Sequence[WallFeature], t: np.ndarray, s: np.ndarray, front: np.ndarray,
@@ -70,17 +68,15 @@ def feature_crossings(features: Sequence[WallFeature], t: np.ndarray, s: np.ndar
         window = (s >= lo) & (s <= hi)
         lead = (s >= lo - LEAD_IN) & (s < lo)
         totals = mt.integrate_by_section(t, window.astype(int), rates).totals([1]) if len(t) else {}
-        torque = (float(np.nanmax(np.abs(motor_torque[window])))
-                  if motor_torque is not None and np.any(window) and np.any(np.isfinite(motor_torque[window]))
-                  else math.nan)
+        torque = math.nan if motor_torque is None else float(np.max(_over(np.nanmax, np.abs(motor_torque), window)))
         out.append(FeatureCrossing(
             label=feature_label(feature), kind=feature.kind, s_from=lo, s_to=hi,
             reached=bool(np.any(s >= lo)), passed=bool(np.any(s > hi)),
-            front_rise=_peak(front, window) - _median(front, lead),
-            rear_rise=_peak(rear, window) - _median(rear, lead),
-            tilt_peak=_peak(np.abs(tilt), window), normal_force_peak=_peak(normal_force, window),
-            speed_dip=_median(smoothed_speed, lead) - (np.nanmin(smoothed_speed[window], axis=0)
-                                                       if np.any(window) else _nan3()),
+            front_rise=_over(np.nanmax, front, window) - _over(np.nanmedian, front, lead),
+            rear_rise=_over(np.nanmax, rear, window) - _over(np.nanmedian, rear, lead),
+            tilt_peak=_over(np.nanmax, np.abs(tilt), window),
+            normal_force_peak=_over(np.nanmax, normal_force, window),
+            speed_dip=_over(np.nanmedian, smoothed_speed, lead) - _over(np.nanmin, smoothed_speed, window),
             slip_distance=np.asarray(totals.get(mt.SLIP_DISTANCE, _nan3()), dtype=float),
             friction_work=np.asarray(totals.get(mt.FRICTION_WORK, _nan3()), dtype=float),
             motor_torque_peak=torque))
