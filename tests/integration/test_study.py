@@ -42,6 +42,7 @@ def test_the_shipped_studies_load_and_expand():
     ({"robot": {"module..k": [1]}}, "study.axes.robot", "dotted key"),
     ({"motor_speed": []}, "study.axes.motor_speed", "at least 1"),
     ({"orientation_deg": list(range(100)), "motor_speed": list(range(100))}, "study", "more than the 5000"),
+    ({"differential": {"k-ratio": [1.0]}}, "study.axes.differential", "parameter name"),
 ])
 def test_a_bad_study_names_its_key(tmp_path, axes, key, words):
     with pytest.raises(ConfigError) as info:
@@ -72,7 +73,7 @@ def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
     study = StudyConfig.model_validate({"name": "g", "base": "paper_mu30", "axes": {
         "drivetrain": ["rigid"], "motor_speed": [6.0], "robot": {"module.spring.stiffness": [2800.0]}},
         "repeats": {"count": 2, "orientation_step_deg": 0.2}, "stop": {"max_sim_time": 20.0}})
-    base = st.base_scenario(study)
+    base = st.base_scenarios(study)["paper_mu30"]
     run = expand(study)[0]
     scenario = load_scenario(st.prepare(study, base, run, tmp_path))
     assert scenario.name == run.id and scenario.drivetrain == "rigid"
@@ -87,6 +88,71 @@ def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
     with pytest.raises(ConfigError) as info:
         st.prepare(bad, base, expand(bad)[0], tmp_path)
     assert "robot.module.spring.stiffness" in str(info.value)
+
+
+def test_several_base_scenarios_are_the_grids_first_axis():
+    study = StudyConfig.model_validate({"name": "b", "base": ["paper_mu0", "low_friction_mu0"],
+                                        "axes": {"drivetrain": ["ood3", "rigid"]}})
+    runs = expand(study)
+    assert [(r.params["scenario"], r.params["drivetrain"]) for r in runs] == [
+        ("paper_mu0", "ood3"), ("paper_mu0", "rigid"), ("low_friction_mu0", "ood3"), ("low_friction_mu0", "rigid")]
+    bases = st.base_scenarios(study)
+    assert st.run_base(study, bases, runs[2]).name == "low_friction_mu0"
+    # a single base is no axis: the ids of the studies written before base lists stay as they were
+    single = StudyConfig.model_validate({"name": "b", "base": "paper_mu0", "axes": {"drivetrain": ["ood3"]}})
+    assert expand(single)[0].params == {"drivetrain": "ood3"}
+
+
+def test_the_paper_study_is_the_default_sweep():
+    """config/studies/paper.yaml names the same 36 runs as `sweep` with no study (name, family, scenario,
+    drivetrain, orientation), so its docs/results.md is the default sweep's."""
+    study = load_study(config_dir() / "studies" / "paper.yaml")
+    assert study.report == "results"
+
+    def key(job):
+        return job.name, job.family, job.scenario, job.drivetrain, job.orientation_deg
+
+    default = sweep.job_matrix(list(sweep.DRIVETRAINS), list(sweep.ORIENTATIONS_DEG), Path("runs"),
+                               config_dir() / "scenarios")
+    assert sorted(map(key, st.results_jobs(study, expand(study), Path("runs")))) == sorted(map(key, default))
+
+
+def test_report_results_takes_only_the_paper_sweeps_runs(tmp_path):
+    with pytest.raises(ConfigError) as info:
+        load_study(study_file(tmp_path, {"name": "r", "base": "paper_mu0", "report": "results",
+                                         "axes": {"orientation_deg": [0.0, 15.0]}}))
+    assert "one run per base scenario and drivetrain" in str(info.value) and "orientation_deg" in str(info.value)
+    other = tmp_path / "elbow.yaml"
+    other.write_text(yaml.safe_dump({"scenario": {**yaml.safe_load(
+        (config_dir() / "scenarios" / "paper_mu0.yaml").read_text())["scenario"], "name": "elbow",
+        "network": "networks/short_radius_elbow.yaml"}}))
+    study = load_study(study_file(tmp_path, {"name": "r", "base": [str(other)], "report": "results"}))
+    with pytest.raises(ConfigError) as info:
+        st.results_jobs(study, expand(study), tmp_path)
+    assert "study.base: elbow: report `results` takes the paper sweep's scenarios" in str(info.value)
+
+
+def test_a_differential_parameter_axis_reaches_the_node_and_a_bad_value_is_refused(tmp_path):
+    from mpc3_bringup import scenario as runner
+
+    study = StudyConfig.model_validate({"name": "gears", "base": "paper_mu0",
+                                        "axes": {"differential": {"k": [10, 40], "j": [2.0]}}})
+    runs = expand(study)
+    assert [r.params for r in runs] == [{"differential.k": 10, "differential.j": 2.0},
+                                        {"differential.k": 40, "differential.j": 2.0}]
+    base = st.base_scenarios(study)["paper_mu0"]
+    scenario = load_scenario(st.prepare(study, base, runs[1], tmp_path))
+    assert scenario.differential == {"k": 40, "j": 2.0}
+    assert runner.differential_parameters(scenario) == {"k": 40.0, "j": 2.0}     # typed as the node declares
+    argv = runner.node_commands(scenario, tmp_path / "bag", dict(os.environ))["differential"]
+    assert "k:=40.0" in argv and "j:=2.0" in argv and "drivetrain:=ood3" in argv
+    for axis, words in (({"k": [0.5]}, ["scenario.differential.k", "0.5 is not in [1, 1000]"]),
+                        ({"gear": [3.0]}, ["scenario.differential.gear", "has no parameter 'gear'"]),
+                        ({"drivetrain": ["rigid"]}, ["scenario.differential.drivetrain", "own key"])):
+        bad = StudyConfig.model_validate({"name": "gears", "base": "paper_mu0", "axes": {"differential": axis}})
+        with pytest.raises(ConfigError) as info:
+            st.prepare(bad, base, expand(bad)[0], tmp_path)
+        assert all(w in str(info.value) for w in words), str(info.value)
 
 
 FAKE_SCENARIO = """\
@@ -180,6 +246,20 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
     for axis in ("drivetrain", "orientation_deg"):
         assert (tmp_path / "figs" / "figures" / f"demo_{axis}.png").stat().st_size > 10_000
         assert f"](figures/demo_{axis}.png)" in md
+
+
+def test_a_study_with_report_results_writes_the_sweeps_results_md(tmp_path, fake_install):
+    path = study_file(tmp_path, {"name": "paperlet", "report": "results", "base": ["paper_mu0", "paper_mu30"],
+                                 "axes": {"drivetrain": ["ood3", "mrinspect"]}})
+    out = tmp_path / "docs"
+    assert sweep.main([str(path), "--runs-dir", str(tmp_path / "runs"), "--out", str(out), "--quiet",
+                       "--no-figures"]) == sweep.EXIT_OK
+    md = (out / "results.md").read_text()
+    assert f"- command: `sweep {path} --runs-dir" in md
+    assert "## Paper reproduction (3-OOD)" in md and "## Drivetrain comparison" in md
+    for name in ("paper_mu0_ood3", "paper_mu30_ood3", "paper_mu0_mrinspect", "paper_mu30_mrinspect"):
+        assert name in md, name
+    assert not (out / "studies").exists()
 
 
 @pytest.mark.ros

@@ -69,7 +69,8 @@ def node_commands(scenario: ScenarioConfig, bag: Path, env: dict[str, str]) -> d
         "start_paused": True,
     }
     # each fact of the run is set once, on the node that owns it (the others read it from that node)
-    differential = {"drivetrain": scenario.drivetrain, "design_orientation_deg": scenario.design_orientation_deg}
+    differential = {**differential_parameters(scenario), "drivetrain": scenario.drivetrain,
+                    "design_orientation_deg": scenario.design_orientation_deg}
     monitor = {"bag_path": str(bag), "storage": scenario.storage, "scenario": scenario.name}
     return {
         "monitor": ros2_run_command("mpc3_monitor", "monitor_node", [_params_file("monitor")], monitor, env=env),
@@ -533,9 +534,38 @@ def apply_overrides(scenario: ScenarioConfig, drivetrain: str | None, orientatio
     return ScenarioConfig.model_validate(data)
 
 
-def check_inputs(scenario: ScenarioConfig):
+# differential node parameters that the scenario sets with keys of its own
+SCENARIO_KEYS = {"drivetrain": "drivetrain", "design_orientation_deg": "design_orientation_deg"}
+
+
+def differential_parameters(scenario: ScenarioConfig, file: str = "scenario") -> dict[str, object]:
+    """The scenario's `differential` parameters, typed as the node declares them (a YAML 40 for k is 40.0);
+    ConfigError (file, key, reason) for a name the node does not have or a value its table refuses."""
+    from mpc3_common.config import ConfigError, ConfigProblem
+    from mpc3_differential.params import SPEC
+
+    problems, typed = [], {}
+    for name, value in scenario.differential.items():
+        key = f"scenario.differential.{name}"
+        if name in SCENARIO_KEYS:
+            problems.append(ConfigProblem(key, f"set it with the scenario's own key `{SCENARIO_KEYS[name]}`"))
+        elif name not in SPEC:
+            problems.append(ConfigProblem(key, f"the differential node has no parameter {name!r} "
+                                               f"(it has {', '.join(n for n in SPEC if n not in SCENARIO_KEYS)})"))
+        elif (why := SPEC[name].check(value)) is not None:
+            problems.append(ConfigProblem(key, why))
+        else:
+            typed[name] = SPEC[name].typed(value)
+    if problems:
+        raise ConfigError(file, problems)
+    return typed
+
+
+def check_inputs(scenario: ScenarioConfig, file: str = "scenario"):
     """The scenario's network (a PipeNetwork) and robot (a RobotConfig) once their files are valid and the robot
-    fits the pipe; ConfigError (file, key, reason) otherwise. Nothing is started."""
+    fits the pipe and its differential parameters are the node's; ConfigError (file, key, reason) otherwise.
+    Nothing is started."""
+    differential_parameters(scenario, file)
     from mpc3_common.config import load_network, load_robot
     from mpc3_common.config.fit import check_robot_fits
     from mpc3_common.geometry import PipeNetwork
@@ -572,13 +602,15 @@ def scenario_path(text: str) -> Path:
 @cli_main("scenario", input_errors=(ExecutableNotFoundError,))
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    scenario = load_scenario(scenario_path(args.scenario))
-    scenario = apply_overrides(scenario, args.drivetrain, args.orientation_deg, args.max_sim_time)
-    network, _ = check_inputs(scenario)
+    path = scenario_path(args.scenario)
+    scenario = apply_overrides(load_scenario(path), args.drivetrain, args.orientation_deg, args.max_sim_time)
+    network, _ = check_inputs(scenario, str(path))
     if args.check:
         print(f"{scenario.name}: ok: network {scenario.network} ({network.length:.3f} m, {len(network.sections)}"
               f" sections), robot {scenario.robot}, orientation {scenario.orientation_deg:g} deg,"
-              f" drivetrain {scenario.drivetrain}")
+              f" drivetrain {scenario.drivetrain}"
+              + "".join(f", {k} {v:g}" if isinstance(v, float) else f", {k} {v}"
+                        for k, v in scenario.differential.items()))
         return EXIT_OK
     bag = args.bag or default_bag_path(args.runs_dir, scenario, scenario.drivetrain)
     if bag.exists():

@@ -7,7 +7,7 @@ that have no analysed bag yet (an `<runs-dir>/<id>/outcome.json` with its per-se
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -23,10 +23,15 @@ from mpc3_monitor.analysis.study_report import is_done, read_record, write_outco
 SCHEDULER_TIMEOUT = 30.0   # s, to reach a --scheduler
 
 
-def base_scenario(study: StudyConfig) -> ScenarioConfig:
+def base_scenarios(study: StudyConfig) -> dict[str, ScenarioConfig]:
+    """Each base scenario of the study by the name the study gives it."""
     from .scenario import scenario_path
 
-    return load_scenario(scenario_path(study.base))
+    return {name: load_scenario(scenario_path(name)) for name in study.bases}
+
+
+def run_base(study: StudyConfig, bases: Mapping[str, ScenarioConfig], run: StudyRun) -> ScenarioConfig:
+    return bases[run.params.get("scenario", study.bases[0])]
 
 
 def run_scenario_config(study: StudyConfig, base: ScenarioConfig, run: StudyRun, robot_file: Path | None
@@ -41,13 +46,18 @@ def run_scenario_config(study: StudyConfig, base: ScenarioConfig, run: StudyRun,
                 robot=str(robot_file if robot_file is not None else resolve_config_path(base.robot)))
     if "motor_speed" in p:
         data["motor"] = {"kind": "constant", "speed": float(p["motor_speed"])}
+    data["differential"].update({k.removeprefix("differential."): v for k, v in p.items()
+                                 if k.startswith("differential.")})
     data["stop"].update({k: v for k, v in study.stop.model_dump().items() if v is not None})
     return ScenarioConfig.model_validate(data)
 
 
 def prepare(study: StudyConfig, base: ScenarioConfig, run: StudyRun, runs_dir: Path) -> Path:
     """Write the run's inputs (scenario.yaml, and robot.yaml when a robot key is swept) into <runs-dir>/<id>/inputs
-    and return the scenario file; ConfigError when an override does not validate."""
+    and return the scenario file; ConfigError when an override does not validate (a robot key, or a differential
+    parameter the node's table refuses)."""
+    from .scenario import differential_parameters
+
     inputs = runs_dir / run.id / "inputs"
     inputs.mkdir(parents=True, exist_ok=True)
     overrides = {k.removeprefix("robot."): v for k, v in run.params.items() if k.startswith("robot.")}
@@ -57,6 +67,7 @@ def prepare(study: StudyConfig, base: ScenarioConfig, run: StudyRun, runs_dir: P
         robot_file = inputs / "robot.yaml"
         robot_file.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     scenario = run_scenario_config(study, base, run, robot_file)
+    differential_parameters(scenario, f"{study.name}: run {run.id} ({run.label})")
     path = inputs / "scenario.yaml"
     path.write_text(yaml.safe_dump({"scenario": scenario.model_dump(mode="json")}, sort_keys=False),
                     encoding="utf-8")
@@ -69,11 +80,12 @@ def study_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> 
     here too (ConfigError for an override that does not validate, before anything runs)."""
     from .sweep import Job
 
-    base = base_scenario(study)
+    bases = base_scenarios(study)
     jobs, inputs = [], {}
     for run in runs:
         if is_done(runs_dir, run):
             continue
+        base = run_base(study, bases, run)
         scenario = prepare(study, base, run, runs_dir)
         jobs.append(Job(len(jobs), run.id, "study", str(scenario), run.params.get("drivetrain", base.drivetrain),
                         float(run.params.get("orientation_deg", base.orientation_deg)), False,
@@ -97,6 +109,50 @@ def set_aside(bag: Path) -> Path | None:
     while bag.with_name(f"bag.interrupted-{n}").exists():
         n += 1
     return bag.rename(bag.with_name(f"bag.interrupted-{n}"))
+
+
+# ---------------------------------------------------------------------------------------------- report: results
+def results_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> list[Any]:
+    """A sweep Job per run for the results report (report: results): named `<base scenario>_<drivetrain>` as the
+    default sweep names its runs, in the family of its base scenario; ConfigError for a base scenario that is
+    none of the paper sweep's."""
+    from mpc3_common.config import ConfigError
+
+    from .sweep import Job, scenario_family
+
+    bases = base_scenarios(study)
+    jobs = []
+    for run in runs:
+        base = run_base(study, bases, run)
+        family = scenario_family(base)
+        if family is None:
+            raise ConfigError.single(study.name, "study.base", f"{base.name}: report `results` takes the paper "
+                                     "sweep's scenarios (the paper network, the low-friction one, the obstacles)")
+        drivetrain = run.params.get("drivetrain", base.drivetrain)
+        name = f"{base.name}_{drivetrain}"
+        jobs.append(Job(len(jobs), name, family, base.name, drivetrain, base.orientation_deg, False,
+                        runs_dir / run.id / "bag", runs_dir / run.id / "scenario.log"))
+    return jobs
+
+
+def write_results_report(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path, facts: Any, out: Path,
+                         figures: bool) -> Path:
+    """<out>/results.md from the study's bags (on this machine: the runs folder is local or shared), as the
+    default sweep writes it."""
+    from mpc3_monitor.analysis.study_report import read_outcome
+
+    from .results_report import write_results
+    from .sweep import JobOutcome, analyse_outcomes, design_orientation_of, write_comparison
+
+    outcomes = []
+    for run, job in zip(runs, results_jobs(study, runs, runs_dir), strict=True):
+        outcome = read_outcome(runs_dir, run) or {"ok": False, "error": "not run"}
+        ok = bool(outcome.get("ok"))
+        outcomes.append(JobOutcome(job, 0 if ok else 1, float(outcome.get("wall_time_s", float("nan"))),
+                                   "" if ok else str(outcome.get("error", ""))))
+    analysed = analyse_outcomes(outcomes, runs_dir / "analysis", figures, design_orientation_of)
+    write_comparison(analysed, runs_dir / "analysis", figures)
+    return write_results(analysed, facts, out, figures=figures).markdown
 
 
 def _shown(path: Path) -> Path:
@@ -124,6 +180,8 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     study = load_study(study_file(args.study))
     runs = expand(study)
     runs_dir = (args.runs_dir or Path("runs") / f"study-{study.name}").resolve()
+    if study.report == "results":
+        results_jobs(study, runs, runs_dir)       # its base scenarios are the paper sweep's, before anything runs
     jobs, inputs = study_jobs(study, runs, runs_dir)
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
@@ -146,14 +204,23 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
             if cluster is not None:
                 cluster.close()
     records = [read_record(runs_dir, run) for run in runs]
-    facts = {"command": f"`{shlex.join(['sweep', *argv])}`", "git revision": f"`{git_revision(Path.cwd())}`",
-             "date": dt.datetime.now().astimezone().isoformat(timespec="seconds"),
-             "machine": machine_description(), "bags and logs": f"`{_shown(runs_dir)}`"}
-    if jobs:
-        facts["engine of the runs this call made"] = (
-            f"the Dask scheduler at `{args.scheduler}`" if args.scheduler
-            else f"a Dask LocalCluster of {at_once} workers")
-    md, *_ = write_study_report(study, records, facts, args.out / "studies", figures=args.figures)
+    command = shlex.join(['sweep', *argv])
+    revision, date = git_revision(Path.cwd()), dt.datetime.now().astimezone().isoformat(timespec="seconds")
+    if study.report == "results":
+        from .results_report import SweepFacts
+
+        md = write_results_report(study, runs, runs_dir, SweepFacts(
+            command=command, revision=revision, date=date, machine=machine_description(),
+            runs_dir=str(_shown(runs_dir)), max_sim_time=args.max_sim_time or study.stop.max_sim_time),
+            args.out, args.figures)
+    else:
+        facts = {"command": f"`{command}`", "git revision": f"`{revision}`", "date": date,
+                 "machine": machine_description(), "bags and logs": f"`{_shown(runs_dir)}`"}
+        if jobs:
+            facts["engine of the runs this call made"] = (
+                f"the Dask scheduler at `{args.scheduler}`" if args.scheduler
+                else f"a Dask LocalCluster of {at_once} workers")
+        md, *_ = write_study_report(study, records, facts, args.out / "studies", figures=args.figures)
     failed = [r for r in records if not r.ok]
     print(f"study {study.name}: {len(records) - len(failed)} of {len(records)} runs ok; wrote {md}")
     return EXIT_FAILED if failed else EXIT_OK

@@ -29,6 +29,7 @@ from pathlib import Path
 from mpc3_common import interfaces as api
 from mpc3_common.cli import EXIT_FAILED, EXIT_OK, EXIT_USAGE, ArgumentParser, cli_main
 from mpc3_common.cli_types import positive_float, positive_int
+from mpc3_common.config.scenario import ScenarioConfig
 from mpc3_common.domains import MAX_DOMAIN_ID, RANGES, DomainsBusyError, claim_domains
 
 from .results_report import (
@@ -47,7 +48,22 @@ LOW_FRICTION_SCENARIO = "low_friction_mu0"
 # wall features: the paper network with weld beads or a deposit, a level reducer (config/networks/)
 OBSTACLE_SCENARIOS = ("weld_bead_mu0", "weld_bead_mu60", "deposit_under_track", "deposit_between_tracks",
                       "reducer_mu0")
+PAPER_NETWORK = "networks/paper.yaml"
 QUICK_SIM_TIME = 6.0  # s, --quick
+
+
+def scenario_family(scenario: ScenarioConfig) -> str | None:
+    """The results report's family of a scenario: the low-friction one, an obstacle scenario, another on the
+    paper network (a paper run), or None (not a run of the paper sweep)."""
+    from mpc3_common.config import resolve_config_path
+
+    if scenario.name == LOW_FRICTION_SCENARIO:
+        return LOW_FRICTION_FAMILY
+    if scenario.name in OBSTACLE_SCENARIOS:
+        return OBSTACLE_FAMILY
+    if resolve_config_path(scenario.network) == resolve_config_path(PAPER_NETWORK):
+        return PAPER_FAMILY
+    return None
 
 
 @dataclass(frozen=True)

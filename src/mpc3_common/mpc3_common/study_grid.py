@@ -33,7 +33,7 @@ def run_id(study: str, params: Mapping[str, Any]) -> str:
 
 def expand(study: StudyConfig) -> list[StudyRun]:
     """Every combination of the axes' values, each `repeats.count` times; the first axis varies slowest."""
-    axes = study.axes.swept()
+    axes = study.swept()
     rep = study.repeats
     runs = []
     for combo in itertools.product(*(values for _, values in axes)):

@@ -102,6 +102,9 @@ class StopConditions(StrictModel):
     max_wall_time: Positive = 900.0   # s, a hung run fails rather than blocking a sweep
 
 
+NodeValue = bool | int | float | str    # a ROS parameter value
+
+
 class ScenarioConfig(StrictModel):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.-]+$")
     description: str = ""
@@ -112,6 +115,10 @@ class ScenarioConfig(StrictModel):
     design_orientation_deg: Annotated[float, Field(ge=0.0, lt=360.0, allow_inf_nan=False, strict=False)] = 0.0
     motor: MotorProfile
     sim: SimSettings = SimSettings()
+    # differential node parameters (name -> value) set over the node's defaults, e.g. the gear ratios k and j;
+    # checked against the node's parameter table by the runner (drivetrain and design_orientation_deg: the keys
+    # above)
+    differential: dict[str, NodeValue] = Field(default_factory=dict)
     stop: StopConditions = StopConditions()
     storage: Literal["mcap", "sqlite3"] = "mcap"
 
