@@ -13,7 +13,7 @@ from __future__ import annotations
 import logging
 import os
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -94,9 +94,9 @@ def local_cluster(workers: int) -> Any:
 
 def run_on_cluster(client: Any, jobs: Sequence[Any], inputs: Mapping[str, Mapping[str, str]],
                    extra_args: Sequence[str], timeout: float | None, figures: bool, progress: bool
-                   ) -> list[TaskResult]:
-    """Every job as a task on the client's cluster; results in job order. The progress bar counts the runs done,
-    failed and running."""
+                   ) -> Iterator[TaskResult]:
+    """Every job as a task on the client's cluster; each result as it arrives, so the caller records it before the
+    next (a study interrupted later keeps it). The progress bar counts the runs done, failed and running."""
     from distributed import as_completed
     from tqdm import tqdm
 
@@ -115,4 +115,4 @@ def run_on_cluster(client: Any, jobs: Sequence[Any], inputs: Mapping[str, Mappin
             failed += not result.ok
             bar.set_postfix_str(f"{failed} failed, {len(jobs) - len(results)} running or queued", refresh=False)
             bar.update(1)
-    return [results[job.name] for job in jobs]
+            yield result

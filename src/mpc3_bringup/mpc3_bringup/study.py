@@ -197,7 +197,9 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
                 return EXIT_USAGE
             with client:
                 limit = [] if args.max_sim_time is None else ["--max-sim-time", f"{args.max_sim_time:g}"]
-                for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, args.figures,
+                # report `results` draws its figures on the client, from its own analysis of the bags
+                worker_figures = args.figures and study.report == "study"
+                for result in run_on_cluster(client, jobs, inputs, limit, args.run_timeout, worker_figures,
                                              progress=not args.quiet):
                     record_result(runs_dir, result)
         finally:
