@@ -86,6 +86,16 @@ def test_differential_run_info_names_a_known_drivetrain():
         DifferentialRunInfo.from_json('{"drivetrain": "tank"}')
 
 
+
+def test_differential_run_info_carries_the_gear_ratios():
+    info = DifferentialRunInfo.from_json(DifferentialRunInfo("ood3", 40.0, 2.0).to_json())
+    assert (info.drivetrain, info.k, info.j) == ("ood3", 40.0, 2.0)
+    assert DifferentialRunInfo.from_json('{"drivetrain": "ood3"}').k is None     # a bag recorded without them
+    for bad in ('"k": 0', '"k": -2.0', '"j": "two"', '"j": true'):
+        with pytest.raises(RunInfoError, match="is not a positive number"):
+            DifferentialRunInfo.from_json('{"drivetrain": "ood3", ' + bad + '}')
+
+
 def test_params_files_and_ros_api_are_generated_from_the_specs():
     """config/params/*.yaml and docs/ros_api.md are exactly what the specs generate (`make docs`)."""
     for path, text in api_docs.generated_files(REPO).items():

@@ -312,6 +312,40 @@ def test_a_study_through_a_real_scheduler_and_two_workers(tmp_path, node_env):
             log.close()
 
 
+@pytest.mark.ros
+def test_a_differential_parameter_reaches_the_node_in_a_run(tmp_path, node_env):
+    """A scenario's `differential` block (what a study's differential axes write) is the node's: with k = 40 the
+    bag's run facts say so and the tracks run at half the speed of the shipped k = 20. The servo acts on the input
+    shaft, where the tracks' inertia appears divided by (k / j)^2, so its gains go with k: a quarter of the
+    shipped ones keep the loop as it is (with the shipped gains the loop is four times stiffer and the robot
+    falls)."""
+    from rosbags.rosbag2 import Reader
+
+    from conftest import write_level_pipe
+    from mpc3_bringup.scenario import run_scenario
+    from mpc3_common import interfaces as api
+    from mpc3_common.config.scenario import ScenarioConfig
+    from mpc3_differential.params import SPEC
+    from mpc3_monitor.analysis import AnalysisOptions, analyze_bags
+    from mpc3_monitor.analysis.tables import section_rows
+
+    gains = ("servo_kp", "servo_ki", "servo_kii")
+    network = write_level_pipe(tmp_path / "level.yaml", 1.2, name="level_gears")
+    scenario = ScenarioConfig.model_validate({
+        "name": "gears", "network": str(network), "motor": {"kind": "constant", "speed": 12.566370614359172},
+        "differential": {"k": 2.0 * SPEC["k"].default, **{g: SPEC[g].default / 4.0 for g in gains}},
+        "stop": {"max_sim_time": 8.0, "max_wall_time": 300.0}})
+    result = run_scenario(scenario, tmp_path / "bag", tmp_path / "logs", env=node_env, progress=False)
+    with Reader(result.bag) as reader:
+        custom = dict(reader.storage.metadata.custom or {})
+    assert custom.get(api.BAG_GEAR_K) == "40" and custom.get(api.BAG_GEAR_J) == "2", custom
+    report = analyze_bags([result.bag], tmp_path / "analysis", AnalysisOptions(figures=False))
+    speeds = [row["sim_mean_mps"] for row in section_rows(report.bags[0]) if row["section"] == "straights"]
+    assert len(speeds) == 3, speeds
+    # 120 rpm through k = 40 and j = 2 on 80 mm sprockets: 25.13 mm/s (50.27 at the shipped k = 20)
+    assert all(abs(v - 0.025133) < 0.0005 for v in speeds), speeds
+
+
 def test_an_unreachable_scheduler_is_a_clear_error(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(st, "SCHEDULER_TIMEOUT", 2.0)
     path = study_file(tmp_path, {"name": "lost", "base": "paper_mu0", "axes": {"drivetrain": ["ood3"]}})

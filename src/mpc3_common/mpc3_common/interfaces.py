@@ -121,13 +121,18 @@ RUN_INFO_NETWORK_CONFIG = "network_config"   # the resolved path of the network 
 RUN_INFO_NETWORK = "network"                 # the network file's mapping (the bag is self-contained)
 RUN_INFO_ROBOT_CONFIG = "robot_config"
 RUN_INFO_ORIENTATION_DEG = "orientation_deg"
-# DIFFERENTIAL_RUN_INFO keys: the differential owns the drivetrain.
+# DIFFERENTIAL_RUN_INFO keys: the differential owns the drivetrain and its gear ratios.
 RUN_INFO_DRIVETRAIN = "drivetrain"
+RUN_INFO_K = "k"                              # input shaft / 2-OD ring gears (the worm)
+RUN_INFO_J = "j"                              # output / 2-ID ring gear
 
 # ---- the bag's custom metadata that the monitor writes at the end of a run -------------------------------------
 BAG_FINISHED_SIM_TIME = "mpc3.finished_at_sim_time"   # s, when the body left the far end (FINISHED true)
 BAG_FINISHED_S = "mpc3.finished_at_s"                 # m, the body's arc length then
 BAG_WALL_FEATURES = "mpc3.wall_features"              # the network's wall features, "; "-separated labels, or "none"
+BAG_DRIVETRAIN = "mpc3.drivetrain"                    # the differential's run facts: drivetrain, gear ratios k and j
+BAG_GEAR_K = "mpc3.k"
+BAG_GEAR_J = "mpc3.j"
 
 # ---- diagnostics (status names and the keys other packages read) -----------------------------------------------
 SIM_STATUS = "mpc3_sim: simulator"
@@ -250,7 +255,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               f"JSON: {RUN_INFO_NETWORK_CONFIG}, {RUN_INFO_NETWORK} (the file's contents), {RUN_INFO_ROBOT_CONFIG}, "
               f"{RUN_INFO_ORIENTATION_DEG}: the sim owns these facts of the run."),
     TopicSpec(DIFFERENTIAL_RUN_INFO, "std_msgs/msg/String", LATCHED_QOS, DIFFERENTIAL_NODE, (MONITOR_NODE,),
-              f"JSON: {RUN_INFO_DRIVETRAIN}: the differential owns the drivetrain."),
+              f"JSON: {RUN_INFO_DRIVETRAIN}, {RUN_INFO_K}, {RUN_INFO_J}: the differential owns the drivetrain and its "
+              "gear ratios."),
     TopicSpec(ROBOT_DESCRIPTION, "std_msgs/msg/String", LATCHED_QOS, SIM_NODE, (), "URDF of the robot."),
     TopicSpec(PIPE_MARKERS, "visualization_msgs/msg/MarkerArray", LATCHED_QOS, SIM_NODE, (),
               "The pipe wall (triangle list) and its centreline."),

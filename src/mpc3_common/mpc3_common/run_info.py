@@ -85,12 +85,16 @@ class SimRunInfo:
 
 @dataclass(frozen=True)
 class DifferentialRunInfo:
-    """What the differential runs: the drivetrain."""
+    """What the differential runs: the drivetrain and its gear ratios k (the worm) and j (None: a message of a
+    bag recorded before they were published)."""
 
     drivetrain: str
+    k: float | None = None
+    j: float | None = None
 
     def to_json(self) -> str:
-        return json.dumps({api.RUN_INFO_DRIVETRAIN: self.drivetrain}, sort_keys=True)
+        return json.dumps({api.RUN_INFO_DRIVETRAIN: self.drivetrain, api.RUN_INFO_K: self.k, api.RUN_INFO_J: self.j},
+                          sort_keys=True)
 
     @classmethod
     def from_json(cls, text: str) -> DifferentialRunInfo:
@@ -99,4 +103,11 @@ class DifferentialRunInfo:
         if name not in api.DRIVETRAINS:
             raise RunInfoError(f"{api.DIFFERENTIAL_RUN_INFO}: drivetrain {name!r} is not one of "
                                f"{', '.join(api.DRIVETRAINS)}")
-        return cls(str(name))
+        ratios = []
+        for key in (api.RUN_INFO_K, api.RUN_INFO_J):
+            value = data.get(key)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)
+                                      or not math.isfinite(value) or value <= 0.0):
+                raise RunInfoError(f"{api.DIFFERENTIAL_RUN_INFO}: {key} {value!r} is not a positive number")
+            ratios.append(None if value is None else float(value))
+        return cls(str(name), *ratios)

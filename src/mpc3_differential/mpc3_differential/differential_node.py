@@ -84,7 +84,8 @@ class DifferentialNode(Node):
         self._gear_pub = self.create_publisher(JointState, api.GEAR_SPEEDS, STREAM_QOS)
         self._diag_pub = self.create_publisher(DiagnosticArray, api.DIAGNOSTICS, api.DIAGNOSTICS_QOS.profile())
         self._run_info_pub = self.create_publisher(String, api.DIFFERENTIAL_RUN_INFO, LATCHED_QOS)
-        self._run_info_pub.publish(String(data=DifferentialRunInfo(self.drivetrain.name).to_json()))
+        self._run_info_pub.publish(String(data=DifferentialRunInfo(
+            self.drivetrain.name, float(self.values["k"]), float(self.values["j"])).to_json()))
         self.create_subscription(JointState, api.JOINT_STATES, self._on_joint_states, COMMAND_QOS)
         self.create_subscription(Float64, api.MOTOR_COMMAND, self._on_command, COMMAND_QOS)
         if isinstance(self.drivetrain, PredefinedDrivetrain):

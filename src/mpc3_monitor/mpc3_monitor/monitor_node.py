@@ -282,7 +282,9 @@ class MonitorNode(Node):
     def _on_differential_run_info(self, data: bytes) -> None:
         info = DifferentialRunInfo.from_json(deserialize_message(data, String).data)
         self.drivetrain = info.drivetrain
-        self._set_custom_data({"mpc3.drivetrain": info.drivetrain})
+        self._set_custom_data({api.BAG_DRIVETRAIN: info.drivetrain,
+                               **{key: f"{value:g}" for key, value in ((api.BAG_GEAR_K, info.k),
+                                                                      (api.BAG_GEAR_J, info.j)) if value is not None}})
 
     def _on_finished(self, data: bytes) -> None:
         """The end of the run, written into the bag's metadata: when (sim time) and where (s) it happened."""

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from mpc3_common import interfaces as api
+
 from .. import metrics as mt
 from .. import sections as sx
 from .bag_reader import AnalysisError, BagData, read_bag, truncated
@@ -214,7 +216,7 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
 
     params = RunParameters(
         network_path=network_path, network=network, orientation=orientation, robot_length=robot_length,
-        sprocket_diameter=sprocket, drivetrain=options_or(data.drivetrain or custom.get("mpc3.drivetrain"),
+        sprocket_diameter=sprocket, drivetrain=options_or(data.drivetrain or custom.get(api.BAG_DRIVETRAIN),
                                                           scenario.drivetrain if scenario else "unknown"),
         scenario=scenario_name or bag.name, speed=speed, sources=sources, scenario_config=scenario,
         rigid_row=rigid_row)
