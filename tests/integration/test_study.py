@@ -6,6 +6,7 @@ workers."""
 from __future__ import annotations
 
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -88,6 +89,20 @@ def test_a_runs_inputs_are_the_base_scenario_with_its_parameters(tmp_path):
     with pytest.raises(ConfigError) as info:
         st.prepare(bad, base, expand(bad)[0], tmp_path)
     assert "robot.module.spring.stiffness" in str(info.value)
+
+
+def test_a_run_that_reached_no_bend_has_no_bend_metrics():
+    """A robot that fell out of the first straight has analysed rows but none in the bends: its bend metrics are
+    missing (-), not zero, and they do not pull an axis's means down."""
+    run = expand(StudyConfig.model_validate({"name": "m", "base": "paper_mu0"}))[0]
+    fell = sr.RunRecord(run, False, "robot stalled", sections=[
+        {"section": "straights", "ape_pct": "", "slip_mean": "", "friction_work_j": ""}])
+    drove = sr.RunRecord(run, True, "", sections=[
+        {"section": "bends", "ape_pct": "0.5", "slip_mean": "0.01", "friction_work_j": "2.0"},
+        {"section": "bends", "ape_pct": "0.7", "slip_mean": "-0.02", "friction_work_j": "1.5"}])
+    assert all(math.isnan(fell.metric(name)) for name in sr.METRICS)
+    assert drove.metric("friction work (J)") == 3.5 and drove.metric("bend max slip") == 0.02
+    assert drove.metric("bend APE (%)") == pytest.approx(0.6)
 
 
 def test_several_base_scenarios_are_the_grids_first_axis():

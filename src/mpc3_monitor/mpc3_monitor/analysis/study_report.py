@@ -83,6 +83,11 @@ def _finite_mean(values: Sequence[float]) -> float:
     return sum(finite) / len(finite) if finite else math.nan
 
 
+def _finite_sum(values: Sequence[float]) -> float:
+    finite = [v for v in values if math.isfinite(v)]
+    return sum(finite) if finite else math.nan
+
+
 # name -> (what it is, how a run's value is computed)
 METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
     "bend APE (%)": ("mean over the tracks of the APE of each track's mean speed in the bends",
@@ -90,8 +95,8 @@ METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
     "bend max slip": ("the largest |mean slip ratio| of a track in the bends",
                       lambda r: max((abs(v) for v in _group(r, "bends", "slip_mean") if math.isfinite(v)),
                                     default=math.nan)),
-    "friction work (J)": ("summed over the tracks and the bends", lambda r: sum(
-        v for v in _group(r, "bends", "friction_work_j") if math.isfinite(v)) if r.sections else math.nan),
+    "friction work (J)": ("summed over the tracks and the bends; - when the run reached no bend",
+                          lambda r: _finite_sum(_group(r, "bends", "friction_work_j"))),
     "traversal (s)": ("first movement to the far end; - when not reached",
                       lambda r: _float(r.summary.get("measured_time_s"))),
 }
