@@ -96,7 +96,8 @@ def test_a_run_that_reached_no_bend_has_no_bend_metrics():
     missing (-), not zero, and they do not pull an axis's means down."""
     run = expand(StudyConfig.model_validate({"name": "m", "base": "paper_mu0"}))[0]
     fell = sr.RunRecord(run, False, "robot stalled", sections=[
-        {"section": "straights", "ape_pct": "", "slip_mean": "", "friction_work_j": ""}])
+        {"section": "straights", "ape_pct": "", "slip_mean": "", "friction_work_j": "0.3"},
+        {"section": "bends", "ape_pct": "", "slip_mean": "", "friction_work_j": "0.0"}])
     drove = sr.RunRecord(run, True, "", sections=[
         {"section": "bends", "ape_pct": "0.5", "slip_mean": "0.01", "friction_work_j": "2.0"},
         {"section": "bends", "ape_pct": "0.7", "slip_mean": "-0.02", "friction_work_j": "1.5"}])

@@ -83,9 +83,11 @@ def _finite_mean(values: Sequence[float]) -> float:
     return sum(finite) / len(finite) if finite else math.nan
 
 
-def _finite_sum(values: Sequence[float]) -> float:
-    finite = [v for v in values if math.isfinite(v)]
-    return sum(finite) if finite else math.nan
+def _work_in_bends(record: RunRecord) -> float:
+    """J, the bends' friction work summed over the tracks; NaN for a run that entered no bend (its bend rows hold
+    nothing but zeros: a robot in a bend always does some)."""
+    work = [v for v in _group(record, "bends", "friction_work_j") if math.isfinite(v)]
+    return sum(work) if any(v != 0.0 for v in work) else math.nan
 
 
 # name -> (what it is, how a run's value is computed)
@@ -96,7 +98,7 @@ METRICS: dict[str, tuple[str, Callable[[RunRecord], float]]] = {
                       lambda r: max((abs(v) for v in _group(r, "bends", "slip_mean") if math.isfinite(v)),
                                     default=math.nan)),
     "friction work (J)": ("summed over the tracks and the bends; - when the run reached no bend",
-                          lambda r: _finite_sum(_group(r, "bends", "friction_work_j"))),
+                          _work_in_bends),
     "traversal (s)": ("first movement to the far end; - when not reached",
                       lambda r: _float(r.summary.get("measured_time_s"))),
 }
