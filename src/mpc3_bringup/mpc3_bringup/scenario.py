@@ -534,8 +534,8 @@ def apply_overrides(scenario: ScenarioConfig, drivetrain: str | None, orientatio
     return ScenarioConfig.model_validate(data)
 
 
-# differential node parameters that the scenario sets with keys of its own
-SCENARIO_KEYS = {"drivetrain": "drivetrain", "design_orientation_deg": "design_orientation_deg"}
+# differential node parameters that a scenario sets with keys of its own, of the same names
+OWN_KEYS = ("drivetrain", "design_orientation_deg")
 
 
 def differential_parameters(scenario: ScenarioConfig, file: str = "scenario") -> dict[str, object]:
@@ -547,11 +547,11 @@ def differential_parameters(scenario: ScenarioConfig, file: str = "scenario") ->
     problems, typed = [], {}
     for name, value in scenario.differential.items():
         key = f"scenario.differential.{name}"
-        if name in SCENARIO_KEYS:
-            problems.append(ConfigProblem(key, f"set it with the scenario's own key `{SCENARIO_KEYS[name]}`"))
+        if name in OWN_KEYS:
+            problems.append(ConfigProblem(key, f"set it with the scenario's own key `{name}`"))
         elif name not in SPEC:
             problems.append(ConfigProblem(key, f"the differential node has no parameter {name!r} "
-                                               f"(it has {', '.join(n for n in SPEC if n not in SCENARIO_KEYS)})"))
+                                               f"(it has {', '.join(n for n in SPEC if n not in OWN_KEYS)})"))
         elif (why := SPEC[name].check(value)) is not None:
             problems.append(ConfigProblem(key, why))
         else:
@@ -565,11 +565,11 @@ def check_inputs(scenario: ScenarioConfig, file: str = "scenario"):
     """The scenario's network (a PipeNetwork) and robot (a RobotConfig) once their files are valid and the robot
     fits the pipe and its differential parameters are the node's; ConfigError (file, key, reason) otherwise.
     Nothing is started."""
-    differential_parameters(scenario, file)
     from mpc3_common.config import load_network, load_robot
     from mpc3_common.config.fit import check_robot_fits
     from mpc3_common.geometry import PipeNetwork
 
+    differential_parameters(scenario, file)
     network_file, robot_file = resolve_config_path(scenario.network), resolve_config_path(scenario.robot)
     network, robot = PipeNetwork.from_config(load_network(network_file)), load_robot(robot_file)
     check_robot_fits(robot, network, str(network_file), str(robot_file))

@@ -112,7 +112,7 @@ def set_aside(bag: Path) -> Path | None:
 
 
 # ---------------------------------------------------------------------------------------------- report: results
-def results_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -> list[Any]:
+def results_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path, file: str = "study") -> list[Any]:
     """A sweep Job per run for the results report (report: results): named `<base scenario>_<drivetrain>` as the
     default sweep names its runs, in the family of its base scenario; ConfigError for a base scenario that is
     none of the paper sweep's."""
@@ -126,7 +126,7 @@ def results_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path) -
         base = run_base(study, bases, run)
         family = scenario_family(base)
         if family is None:
-            raise ConfigError.single(study.name, "study.base", f"{base.name}: report `results` takes the paper "
+            raise ConfigError.single(file, "study.base", f"{base.name}: report `results` takes the paper "
                                      "sweep's scenarios (the paper network, the low-friction one, the obstacles)")
         drivetrain = run.params.get("drivetrain", base.drivetrain)
         name = f"{base.name}_{drivetrain}"
@@ -177,11 +177,12 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     from .dask_engine import local_cluster, run_on_cluster
     from .sweep import EXIT_FAILED, EXIT_OK, EXIT_USAGE, git_revision, machine_description
 
-    study = load_study(study_file(args.study))
+    path = study_file(args.study)
+    study = load_study(path)
     runs = expand(study)
     runs_dir = (args.runs_dir or Path("runs") / f"study-{study.name}").resolve()
     if study.report == "results":
-        results_jobs(study, runs, runs_dir)       # its base scenarios are the paper sweep's, before anything runs
+        results_jobs(study, runs, runs_dir, str(path))   # its bases are the paper sweep's, before anything runs
     jobs, inputs = study_jobs(study, runs, runs_dir)
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
