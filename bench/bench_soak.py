@@ -9,7 +9,8 @@ params files plus the scenario's `-p` values). This script is the user: it sends
 for as long as the soak lasts), and counts every message of the main topics with its own raw subscriptions.
 At the end it pauses the sim (~/pause), waits until nothing more arrives, stops the nodes (SIGINT) and reads the bag
 back with rosbags. Prints: RSS of each node over sim time (psutil) and its growth in MiB per sim-minute after the
-first sim-minute (least-squares slope), and per topic: received by this script vs recorded in the bag.
+first sim-minute and over the soak's second half (least-squares slopes; a node's RSS steps up in
+its first minutes), and per topic: received by this script vs recorded in the bag.
 No assertions; the exit code is 1 only when the run itself fails (a node dies, the sim stops advancing).
 """
 
@@ -32,6 +33,7 @@ STAMPED = ("/clock", "/joint_states", "/mpc3/track_torque_command", "/mpc3/motor
 UNSTAMPED = ("/mpc3/progress", "/mpc3/monitor/tracks", "/mpc3/motor/command")
 COUNTED = STAMPED + UNSTAMPED
 W_IN = 12.566370614359172     # rad/s, 120 rpm
+GROWTH_TARGET = 0.1           # MiB per sim-minute of RSS growth, each node
 
 
 def soak_scenario(network: str, minutes: float, half_period: float):
@@ -245,12 +247,17 @@ def main() -> int:
     sim_minutes = counter.sim_time / 60.0
     print(f"\nsoak: {counter.sim_time:.1f} s sim in {wall:.0f} s wall ({counter.sim_time / wall:.2f}x real time); "
           f"pause: {pause!r}; exit codes {codes}")
-    print("memory (RSS, MiB): start -> end; growth after the first sim-minute (least-squares slope)")
+    print("memory (RSS, MiB): start -> end, peak; growth per sim-minute (least-squares slope) after the first "
+          f"sim-minute and over the second half (target: at most {GROWTH_TARGET:g})")
+    half = counter.sim_time / 2.0
     for name, rows in samples.items():
-        later = [(t / 60.0, r) for t, r in rows if t >= 60.0]
-        slope = fit_slope([t for t, _ in later], [r for _, r in later])
-        print(f"  {name:12s} {rows[0][1]:7.1f} -> {rows[-1][1]:7.1f}  ({rows[-1][1] - rows[0][1]:+.1f} MiB over "
-              f"{sim_minutes:.1f} sim-min), slope {slope:+.3f} MiB per sim-minute")
+        slopes = []
+        for since in (60.0, half):
+            later = [(t / 60.0, r) for t, r in rows if t >= since]
+            slopes.append(fit_slope([t for t, _ in later], [r for _, r in later]))
+        print(f"  {name:12s} {rows[0][1]:7.1f} -> {rows[-1][1]:7.1f}, peak {max(r for _, r in rows):7.1f}  "
+              f"({rows[-1][1] - rows[0][1]:+.1f} MiB over {sim_minutes:.1f} sim-min); slope {slopes[0]:+.3f} "
+              f"after the first minute, {slopes[1]:+.3f} over the second half")
     warmup_ns = round(args.warmup * 1e9)
     recorded, bag_stamps, bag_late = bag_contents(bag, warmup_ns)
     print(f"messages: received by this script / recorded in the bag; then, from sim time {args.warmup:g} s on "
