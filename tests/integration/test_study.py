@@ -264,7 +264,7 @@ def test_a_study_started_again_runs_only_what_it_lacks_and_reports_every_run(tmp
         assert f"](figures/demo_{axis}.png)" in md
 
 
-def test_a_study_with_report_results_writes_the_sweeps_results_md(tmp_path, fake_install):
+def test_a_study_with_report_results_writes_the_sweeps_results_md(tmp_path, fake_install, capsys):
     path = study_file(tmp_path, {"name": "paperlet", "report": "results", "base": ["paper_mu0", "paper_mu30"],
                                  "axes": {"drivetrain": ["ood3", "mrinspect"]}})
     out = tmp_path / "docs"
@@ -276,6 +276,20 @@ def test_a_study_with_report_results_writes_the_sweeps_results_md(tmp_path, fake
     for name in ("paper_mu0_ood3", "paper_mu30_ood3", "paper_mu0_mrinspect", "paper_mu30_mrinspect"):
         assert name in md, name
     assert not (out / "studies").exists()
+    # from the bags alone: analyze writes every run's outcome again, and the sweep then only rewrites results.md
+    import shutil
+
+    from mpc3_monitor import analyze
+
+    for outcome in (tmp_path / "runs").glob(f"*/{sr.OUTCOME}"):
+        outcome.unlink()
+    (out / "results.md").unlink()
+    assert analyze.main(["--study", str(path), str(tmp_path / "runs"), "--no-figures"]) == 0
+    assert f"`sweep {path} --runs-dir" in capsys.readouterr().out
+    shutil.rmtree(tmp_path / "prefix")                # no scenario executable: nothing can run again
+    assert sweep.main([str(path), "--runs-dir", str(tmp_path / "runs"), "--out", str(out), "--quiet",
+                       "--no-figures"]) == sweep.EXIT_OK
+    assert "paper_mu30_mrinspect" in (out / "results.md").read_text()
 
 
 @pytest.mark.ros

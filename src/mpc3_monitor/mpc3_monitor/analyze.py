@@ -94,6 +94,9 @@ def rebuild_study(parsed: argparse.Namespace, argv: list[str]) -> int:
                                 figures=not parsed.no_figures)
     if not parsed.quiet:
         print(f"study {study.name}: {analysed} of {len(records)} bags analysed; wrote {md}")
+        if study.report == "results":     # results.md is the sweep's report (mpc3_bringup), written from the bags
+            print(f"study {study.name}: its report is results.md: `sweep {parsed.study} --runs-dir {runs_dir}` "
+                  "writes it from these bags (every analysed run has its outcome now, so nothing runs again)")
     return EXIT_OK
 
 
