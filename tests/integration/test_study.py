@@ -290,6 +290,11 @@ def test_a_study_with_report_results_writes_the_sweeps_results_md(tmp_path, fake
     assert sweep.main([str(path), "--runs-dir", str(tmp_path / "runs"), "--out", str(out), "--quiet",
                        "--no-figures"]) == sweep.EXIT_OK
     assert "paper_mu30_mrinspect" in (out / "results.md").read_text()
+    # a bag that stayed on another worker's disk: said, and the run listed without its analysis
+    shutil.rmtree(next((tmp_path / "runs").glob("*/bag")))
+    capsys.readouterr()
+    sweep.main([str(path), "--runs-dir", str(tmp_path / "runs"), "--out", str(out), "--quiet", "--no-figures"])
+    assert f"runs with an outcome but no bag in {tmp_path / 'runs'}: 1 (" in capsys.readouterr().err
 
 
 @pytest.mark.ros

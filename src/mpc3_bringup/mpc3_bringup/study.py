@@ -139,7 +139,9 @@ def write_results_report(study: StudyConfig, runs: Sequence[StudyRun], runs_dir:
                          figures: bool) -> Path:
     """<out>/results.md from the study's bags (on this machine: the runs folder is local or shared), as the
     default sweep writes it."""
-    from mpc3_monitor.analysis.study_report import read_outcome
+    import sys
+
+    from mpc3_monitor.analysis.study_report import OUTCOME, read_outcome
 
     from .results_report import write_results
     from .sweep import JobOutcome, analyse_outcomes, design_orientation_of, write_comparison
@@ -150,6 +152,11 @@ def write_results_report(study: StudyConfig, runs: Sequence[StudyRun], runs_dir:
         ok = bool(outcome.get("ok"))
         outcomes.append(JobOutcome(job, 0 if ok else 1, float(outcome.get("wall_time_s", float("nan"))),
                                    "" if ok else str(outcome.get("error", ""))))
+    elsewhere = [o.job.name for o in outcomes if (o.job.bag.parent / OUTCOME).is_file() and not o.job.bag.exists()]
+    if elsewhere:
+        print(f"sweep: warning: runs with an outcome but no bag in {runs_dir}: {len(elsewhere)} (recorded on a "
+              f"worker whose runs folder this machine does not share?); results.md lists them without analysis: "
+              f"{', '.join(elsewhere[:4])}{' ...' if len(elsewhere) > 4 else ''}", file=sys.stderr)
     analysed = analyse_outcomes(outcomes, runs_dir / "analysis", figures, design_orientation_of)
     write_comparison(analysed, runs_dir / "analysis", figures)
     return write_results(analysed, facts, out, figures=figures).markdown
