@@ -52,8 +52,11 @@ fuzz: $(INSTALLED)
 	HYPOTHESIS_PROFILE=explore $(BIN)/python -m pytest -p no:cacheprovider $(PYTEST_ARGS) \
 		$$(grep -l '^from hypothesis' src/*/test/test_*.py tests/integration/test_*.py)
 
+# Every benchmark in turn, then their lines that name a target, together (bench/last_run.log holds all output).
 bench: $(BUILT)
-	source $(WS)/install/setup.bash && for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
+	source $(WS)/install/setup.bash && set -o pipefail && for b in bench/bench_*.py; do echo "== $$b"; \
+		$(BIN)/python $$b || exit 1; done 2>&1 | tee bench/last_run.log
+	@echo "== the targets, as measured in this run"; grep -E "^== |target|slope|peak RSS" bench/last_run.log
 
 # The validation matrix (bench/validation_matrix.py): every case and ensemble member, per track and section; writes
 # docs/validation.md. About 20 minutes on 2 cores.

@@ -34,6 +34,8 @@ from mpc3_sim.world import WorldSettings
 
 REPO = Path(__file__).resolve().parents[1]
 LATENCY = re.compile(r"lockstep round trip: median (?P<median>[0-9.]+) us, p99 (?P<p99>[0-9.]+) us")
+RATIO_TARGET = 1.3     # the DDS run's wall time over the pure physics', per sim second
+RTF_TARGET = 6.0       # the DDS run's real-time factor on the 2-core machine
 STEPPED = re.compile(r"stepped (?P<sim>[0-9.]+) s of sim time in (?P<wall>[0-9.]+) s of wall time")
 
 
@@ -74,8 +76,8 @@ def main() -> int:
           f"({ros.wall_time:.2f} s wall with node start-up: {ros.real_time_factor:.2f}x; stop: {ros.stop_reason})")
     # Compare wall time per second of sim time of the two runs.
     slowdown = (wall_s / sim_s) / (pure.wall_time / pure.sim_time)
-    print(f"ratio        : ROS run is {slowdown:.2f}x slower than pure physics (target <= 2.0); "
-          f"ROS real-time factor {stepping_rtf:.2f} (target >= 5.0)")
+    print(f"ratio        : ROS run is {slowdown:.2f}x slower than pure physics (target <= {RATIO_TARGET:g}); "
+          f"ROS real-time factor {stepping_rtf:.2f} (target >= {RTF_TARGET:g})")
     match = LATENCY.search(sim_log)
     if match:
         print(f"lockstep round trip (sim publishes /joint_states -> torque reply): median {match['median']} us, "

@@ -26,6 +26,7 @@ for pkg in ("mpc3_common", "mpc3_monitor"):
 
 FLUSH_EVERY = 240          # control steps between flushes
 TORN_BYTES = 100           # cut off the end of the file
+RATE_TARGET = 10.0         # MB/s of repair (disk speed rather than decoding)
 
 
 def record_then_die(bag: Path, megabytes: float) -> None:
@@ -118,10 +119,10 @@ def main() -> int:
                 readable = reader.message_count
             rates.append(size / 1e6 / wall)
             print(f"repair of a killed {size / 1e6:.1f} MB bag ({report.message_count} messages): {wall:.2f} s, "
-                  f"{rates[-1]:.1f} MB/s; {readable} messages readable afterwards")
+                  f"{rates[-1]:.1f} MB/s (target >= {RATE_TARGET:g}); {readable} messages readable afterwards")
     if len(rates) > 1:
         print(f"scaling: {rates[-1] / rates[0]:.2f} x the MB/s of the smallest bag at "
-              f"{args.sizes_mb[-1] / args.sizes_mb[0]:g} x its size (1.00 = linear)")
+              f"{args.sizes_mb[-1] / args.sizes_mb[0]:g} x its size (target: 1.00 = linear)")
     return 0
 
 
