@@ -102,8 +102,7 @@ def run_on_cluster(client: Any, jobs: Sequence[Any], inputs: Mapping[str, Mappin
 
     futures = {client.submit(run_task, job, inputs[job.name], list(extra_args), timeout, figures,
                              key=f"mpc3-run-{job.name}", pure=False): job for job in jobs}
-    results: dict[str, TaskResult] = {}
-    failed = 0
+    done = failed = 0
     with tqdm(total=len(jobs), unit="run", desc="study", disable=not progress, file=sys.stderr) as bar:
         for future in as_completed(futures):
             job = futures[future]
@@ -111,8 +110,8 @@ def run_on_cluster(client: Any, jobs: Sequence[Any], inputs: Mapping[str, Mappin
                 result = future.result()
             except Exception as exc:          # the task itself failed (its worker died twice): a result too
                 result = TaskResult(job.name, False, f"task failed: {type(exc).__name__}: {exc}", 0.0, "")
-            results[job.name] = result
+            done += 1
             failed += not result.ok
-            bar.set_postfix_str(f"{failed} failed, {len(jobs) - len(results)} running or queued", refresh=False)
+            bar.set_postfix_str(f"{failed} failed, {len(jobs) - done} running or queued", refresh=False)
             bar.update(1)
             yield result

@@ -135,24 +135,26 @@ def results_jobs(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path, f
     return jobs
 
 
-def write_results_report(study: StudyConfig, runs: Sequence[StudyRun], runs_dir: Path, facts: Any, out: Path,
+def write_results_report(runs: Sequence[StudyRun], jobs: Sequence[Any], runs_dir: Path, facts: Any, out: Path,
                          figures: bool) -> Path:
     """<out>/results.md from the study's bags (on this machine: the runs folder is local or shared), as the
-    default sweep writes it."""
+    default sweep writes it; `jobs`: results_jobs of the runs."""
     import sys
 
-    from mpc3_monitor.analysis.study_report import OUTCOME, read_outcome
+    from mpc3_monitor.analysis.study_report import read_outcome
 
     from .results_report import write_results
     from .sweep import JobOutcome, analyse_outcomes, design_orientation_of, write_comparison
 
-    outcomes = []
-    for run, job in zip(runs, results_jobs(study, runs, runs_dir), strict=True):
-        outcome = read_outcome(runs_dir, run) or {"ok": False, "error": "not run"}
+    outcomes, elsewhere = [], []
+    for run, job in zip(runs, jobs, strict=True):
+        outcome = read_outcome(runs_dir, run)
+        if outcome is not None and not job.bag.exists():
+            elsewhere.append(job.name)
+        outcome = outcome or {"ok": False, "error": "not run"}
         ok = bool(outcome.get("ok"))
         outcomes.append(JobOutcome(job, 0 if ok else 1, float(outcome.get("wall_time_s", float("nan"))),
                                    "" if ok else str(outcome.get("error", ""))))
-    elsewhere = [o.job.name for o in outcomes if (o.job.bag.parent / OUTCOME).is_file() and not o.job.bag.exists()]
     if elsewhere:
         print(f"sweep: warning: runs with an outcome but no bag in {runs_dir}: {len(elsewhere)} (recorded on a "
               f"worker whose runs folder this machine does not share?); results.md lists them without analysis: "
@@ -188,8 +190,8 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     study = load_study(path)
     runs = expand(study)
     runs_dir = (args.runs_dir or Path("runs") / f"study-{study.name}").resolve()
-    if study.report == "results":
-        results_jobs(study, runs, runs_dir, str(path))   # its bases are the paper sweep's, before anything runs
+    # report `results`: its bases are the paper sweep's (checked before anything runs)
+    report_jobs = results_jobs(study, runs, runs_dir, str(path)) if study.report == "results" else []
     jobs, inputs = study_jobs(study, runs, runs_dir)
     print(f"study {study.name}: {len(runs)} runs, {len(runs) - len(jobs)} done already, {len(jobs)} to run; "
           f"in {runs_dir}", file=sys.stderr)
@@ -219,7 +221,7 @@ def study_main(args: Any, argv: Sequence[str]) -> int:
     if study.report == "results":
         from .results_report import SweepFacts
 
-        md = write_results_report(study, runs, runs_dir, SweepFacts(
+        md = write_results_report(runs, report_jobs, runs_dir, SweepFacts(
             command=command, revision=revision, date=date, machine=machine_description(),
             runs_dir=str(_shown(runs_dir)), max_sim_time=args.max_sim_time or study.stop.max_sim_time),
             args.out, args.figures)
