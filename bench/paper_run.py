@@ -148,7 +148,10 @@ def paper_run(mu_deg: float, *, robot: RobotConfig | None = None, network: PipeN
         probe_time = 0.0                  # spent in `each`: diagnostics, not counted as stepping time
         while world.time < max_time:
             stamp = world.time
-            w = world.joint_state().velocity[:3]
+            js = world.joint_state()
+            w = js.velocity[:3]
+            if last_stamp is None:
+                dtrain.start_from_load(js.effort[:3])   # as the differential node does at a start
             torques = dtrain.step(w, command if stamp >= command_time - 1e-12 else 0.0,
                                   0.0 if last_stamp is None else stamp - last_stamp)
             last_stamp = stamp

@@ -150,12 +150,15 @@ class DifferentialNode(Node):
             self._torque_pub.publish(out)
             return
         last = self._last_stamp
-        if last is None:
+        if last is None or t < last:
+            if last is not None:
+                self.drivetrain.reset()
+                self._resets += 1
             dt = 0.0
-        elif t < last:
-            self.drivetrain.reset()
-            self._resets += 1
-            dt = 0.0
+            eff = msg.effort
+            if len(eff) > max(idx):
+                # the sim's effort at its start is the load that held the tracks while it settled the robot
+                self.drivetrain.start_from_load(np.array([eff[idx[0]], eff[idx[1]], eff[idx[2]]]))
         else:
             dt = t - last
         self._last_stamp = t

@@ -108,6 +108,14 @@ class Drivetrain(ABC):
         """Back to rest (the simulator was reset)."""
 
     @abstractmethod
+    def start_from_load(self, track_torques: np.ndarray) -> None:
+        """Start the servo(s) from the torques (N m, (3,)) that hold the tracks at rest (the sim's drive joint
+        efforts at t = 0, after it settled the robot with the tracks held): their integrators are set so that the
+        first output holds the same load, as a hoist's drive takes over from its brake. Called at a start
+        (before the step with dt = 0); a drivetrain with one motor gives the same total torque in its own split
+        (the 3-OOD: their mean on each track). Torques that are not three finite values change nothing."""
+
+    @abstractmethod
     def gear_report(self) -> GearReport:
         """Every gear's speed and torque at the last step."""
 
@@ -145,6 +153,18 @@ class SingleMotorDrivetrain(Drivetrain):
     def motor_state(self) -> MotorState:
         return self.motor.state
 
+    @abstractmethod
+    def output_gain(self) -> np.ndarray:
+        """(3,) track torques per N m of motor torque at rest."""
+
+    def start_from_load(self, track_torques: np.ndarray) -> None:
+        g = self.output_gain()
+        tau = np.asarray(track_torques, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            return
+        # the motor torque whose track torques add up to the held ones: together they carry the robot
+        self.motor.servo.preload(float(tau.sum()) / float(g.sum()))
+
 
 class GearTrainDrivetrain(SingleMotorDrivetrain):
     """A differential drivetrain given as a GearTrain: the motor servo on omega_u = g . omega_O."""
@@ -173,6 +193,9 @@ class GearTrainDrivetrain(SingleMotorDrivetrain):
         tau_u = self.motor.step(command, self.train.input_speed(w), dt)
         self.torques = self.train.output_torques(tau_u, self.accelerations)
         return self.torques
+
+    def output_gain(self) -> np.ndarray:
+        return self.train.output_torques(1.0, np.zeros(3))
 
     def reset(self) -> None:
         self.motor.reset()
@@ -217,6 +240,9 @@ class RigidDrivetrain(SingleMotorDrivetrain):
                         + p.rigid_damping * (self.shaft_speed - w))
         self.output_speed_estimate[:] = self.shaft_speed
         return self.torques
+
+    def output_gain(self) -> np.ndarray:
+        return np.full(3, self.ratio / 3.0)
 
     def reset(self) -> None:
         self.motor.reset()
@@ -279,6 +305,13 @@ class PredefinedDrivetrain(Drivetrain):
         m.setpoint = input_set
         m.saturated = any(s.saturated for s in self.servos)
         return self.torques
+
+    def start_from_load(self, track_torques: np.ndarray) -> None:
+        tau = np.asarray(track_torques, dtype=float)
+        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+            return
+        for servo, t in zip(self.servos, tau, strict=True):
+            servo.preload(float(t))
 
     def reset(self) -> None:
         self.limiter.reset()

@@ -91,6 +91,11 @@ class SpeedServo:
         self.integral = self.angle = self.integral2 = 0.0
         self.saturated = False
 
+    def preload(self, torque: float) -> None:
+        """Start from rest holding `torque` (N m, clipped to the limit): the first integral carries it."""
+        self.reset()
+        self.integral = min(max(torque, -self.torque_limit), self.torque_limit)
+
 
 @dataclass
 class MotorState:

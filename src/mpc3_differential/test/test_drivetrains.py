@@ -175,3 +175,50 @@ def test_kim_schedule_from_the_network_config():
     assert np.allclose(schedule(0.1, v), v)                       # in the first straight
     in_elbow = schedule(0.55 + 0.3, v)
     assert in_elbow[0] < v < in_elbow[1] and in_elbow[1] == pytest.approx(in_elbow[2])
+
+
+@pytest.mark.parametrize("name", DRIVETRAINS)
+def test_a_start_from_the_held_load_gives_that_load_in_the_first_step(name):
+    """The sim settles the robot with its tracks held and reports the holding torques as their effort at t = 0:
+    a drivetrain started from them holds the same load in its first step (with dt = 0 and the command 0), and
+    one that can only give equal torques gives their mean."""
+    held = np.array([0.29, 0.28, 0.30])
+    d = make(name)
+    d.start_from_load(held)
+    tau = d.step(np.zeros(3), 0.0, 0.0)
+    if name == "predefined":
+        np.testing.assert_allclose(tau, held, rtol=1e-12)
+    else:
+        assert tau.sum() == pytest.approx(held.sum(), rel=1e-12)
+        if name != "mrinspect":   # its z track takes half of what the other two do
+            np.testing.assert_allclose(tau, held.mean(), rtol=1e-12)
+    # a load beyond the motor's limit is held as far as the limit goes; not finite, it is left alone
+    d = make(name)
+    d.start_from_load(np.full(3, 1e3))
+    assert np.all(np.isfinite(d.step(np.zeros(3), 0.0, 0.0)))
+    assert abs(d.motor_state.effort) <= 0.25 * 10 + 1e-9
+    d = make(name)
+    d.start_from_load(np.array([math.nan, 0.0, 0.0]))
+    assert np.all(d.step(np.zeros(3), 0.0, 0.0) == 0.0)
+
+
+def test_on_the_wall_a_start_from_the_held_load_does_not_roll_back():
+    """The robot's weight on three tracks that cannot slip: started from the holding torque, the tracks never turn
+    backwards; started from nothing, they do (the drop of the first control step)."""
+    inertia = 3 * J_TRACK + 2.2 * 0.04 ** 2
+    load = 2.2 * 9.81 * 0.04   # N m, the weight on 40 mm sprockets
+
+    def slowest(primed: bool) -> float:
+        d = make("ood3")
+        if primed:
+            d.start_from_load(np.full(3, load / 3.0))
+        w, low = 0.0, math.inf
+        for n in range(int(1.0 / DT)):
+            tau = d.step(np.full(3, w), PAPER_INPUT_SPEED, DT if n else 0.0)
+            for _ in range(SUB):
+                w += (tau.sum() - load) / inertia * DT / SUB
+                low = min(low, w)
+        return low
+
+    assert slowest(True) >= -1e-9
+    assert slowest(False) < -1.0

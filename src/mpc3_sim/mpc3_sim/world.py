@@ -19,6 +19,7 @@ import pybullet as p
 from mpc3_common.config.fit import preload_compression, robot_fit_problem
 from mpc3_common.config.robot import RobotConfig
 from mpc3_common.geometry import PipeNetwork
+from mpc3_common.wall_contact import WallContact
 
 from . import contacts as contact_math
 from .caster_lever import slide_torque
@@ -28,6 +29,8 @@ from .pipe_mesh import DIAGONALS, wall_meshes
 from .robot_model import MODULES, joint_names, pivot_roller, robot_urdf, yawed_rollers
 
 SEATING_SEARCH = 0.002   # m, how far from a roller _seat_modules looks for the wall
+WALL_CONTACTS = ("exact", "mesh")
+SETTLE_HOLD_TORQUE = 100.0   # N m, what the held drive joints can resist while the robot settles (a worm: any load)
 RATIO_RESOLUTION = 0.01  # a roller's friction ratio across is sent to Bullet when it moved by more than 1 %
 
 
@@ -37,6 +40,14 @@ class WorldSettings:
     solver_iterations: int = 80
     solver_residual_threshold: float = 1e-6   # the solver stops before solver_iterations below this residual
     gravity: float = 9.81              # m/s^2, along -z of the world
+    # what the rollers touch: "exact", a plane laid tangent to the exact wall under each roller every step
+    # (mpc3_common.wall_contact); "mesh", the wall's triangle mesh (the rings' creases shake the tracks)
+    wall_contact: str = "mesh"
+    # Bullet's implicit friction cone (its default) with the rollers' anisotropic limits lets a loaded roller creep
+    # along the track at a seventh of its grip (2 % in the mu = 60 elbow); the pyramid (each friction direction
+    # limited by mu N on its own) holds it (docs/model.md, "Friction pyramid")
+    friction_cone: bool = False
+    settle_time: float = 0.5           # s of physics before t = 0 with the tracks held (SimWorld._settle); 0: none
     wall_facets: int = 48              # polygon sides of the wall mesh
     wall_ring_step: float = 0.02       # m, ring spacing in straights (and the upper bound in bends)
     wall_ring_bend_deg: float = 2.0    # deg of bend between rings
@@ -58,8 +69,10 @@ class WorldSettings:
             ("wall_ring_bend_deg", 0.1 <= self.wall_ring_bend_deg <= 30.0, "in [0.1, 30] deg"),
             ("gear_max_force", self.gear_max_force > 0.0, "> 0"),
             ("gear_erp", 0.0 <= self.gear_erp <= 1.0, "in [0, 1]"),
+            ("settle_time", 0.0 <= self.settle_time <= 10.0, "in [0, 10] s"),
             ("contact_processing_threshold", 0.0 <= self.contact_processing_threshold <= 1.0, "in [0, 1] m"),
             ("wall_diagonals", self.wall_diagonals in DIAGONALS, f"one of {DIAGONALS}"),
+            ("wall_contact", self.wall_contact in WALL_CONTACTS, f"one of {WALL_CONTACTS}"),
         ]
         for name, ok, allowed in checks:
             if not ok:
@@ -181,17 +194,24 @@ class SimWorld:
         p.setGravity(0.0, 0.0, -self.settings.gravity, physicsClientId=c)
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=self.settings.solver_iterations,
                                     solverResidualThreshold=self.settings.solver_residual_threshold,
+                                    enableConeFriction=int(self.settings.friction_cone),
                                     deterministicOverlappingPairs=1, physicsClientId=c)
+
+        exact = self.settings.wall_contact == "exact"
         self._pipe_ids = []
-        for mesh in self._meshes:
-            shape = p.createCollisionShape(p.GEOM_MESH, vertices=mesh.vertices.tolist(),
-                                           indices=mesh.indices.ravel().tolist(),
-                                           flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
-            body = p.createMultiBody(0.0, shape, -1, physicsClientId=c)
-            mu = self.robot.wall_friction if mesh.friction is None else mesh.friction
-            p.changeDynamics(body, -1, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
-                             restitution=0.0, physicsClientId=c)
-            self._pipe_ids.append(body)
+        self._mesh_ids = []
+        reach = body_wall_reach(self.robot, self.network) >= self.network.inner_radius
+        if not exact or reach:
+            for mesh in self._meshes:
+                shape = p.createCollisionShape(p.GEOM_MESH, vertices=mesh.vertices.tolist(),
+                                               indices=mesh.indices.ravel().tolist(),
+                                               flags=p.GEOM_FORCE_CONCAVE_TRIMESH, physicsClientId=c)
+                body = p.createMultiBody(0.0, shape, -1, physicsClientId=c)
+                mu = self.robot.wall_friction if mesh.friction is None else mesh.friction
+                p.changeDynamics(body, -1, lateralFriction=mu, rollingFriction=0.0, spinningFriction=0.0,
+                                 restitution=0.0, physicsClientId=c)
+                self._mesh_ids.append(body)
+        self._planes: list[int] = []
         self._load_robot()
         self._section = self.network.section_index(self.start_s)
         self.time = 0.0
@@ -199,7 +219,33 @@ class SimWorld:
         self._last_torques = np.zeros(3)
         self._cache: dict[str, tuple[int, object]] = {}   # query -> (step_count, answer): one read per step
         self._hold: int | None = None                     # the fixed constraint that holds the body, if any
+        self._settle()
         self._apply_springs()
+
+    def _settle(self) -> None:
+        """Let the robot come to rest on its springs before t = 0 with its tracks held, as the drive holds them at
+        rest (the 3-OOD's worm does not back-drive): each drive joint is held at zero speed by Bullet's velocity
+        motor for settle_time. The torque that held each track (the mean over the last quarter of the settling) is
+        the drive joint's effort at t = 0, the load a servo starts from (Drivetrain.start_from_load); without it
+        the robot drops for one control step before the servo answers."""
+        steps = round(self.settings.settle_time * self.settings.physics_rate_hz)
+        if steps == 0:
+            return
+        c, rid = self._client, self._robot
+        p.setJointMotorControlArray(rid, self._drive, p.VELOCITY_CONTROL, targetVelocities=[0.0] * 3,
+                                    forces=[SETTLE_HOLD_TORQUE] * 3, physicsClientId=c)
+        held = np.zeros(3)
+        tail = max(1, steps // 4)
+        for n in range(steps):
+            self._apply_cornering()
+            self._apply_springs()
+            if self._planes:
+                self._place_planes()
+            p.stepSimulation(physicsClientId=c)
+            if n >= steps - tail:
+                held += [st[3] for st in p.getJointStates(rid, self._drive, physicsClientId=c)]
+        p.setJointMotorControlArray(rid, self._drive, p.VELOCITY_CONTROL, forces=[0.0] * 3, physicsClientId=c)
+        self._last_torques = held / tail
 
     def _load_robot(self) -> None:
         c = self._client
@@ -247,7 +293,7 @@ class SimWorld:
         if body_wall_reach(self.robot, self.network) < self.network.inner_radius:
             # The box cannot reach the wall while the modules hold it (body_wall_reach): its collision pair
             # with the wall would only cost time (about 10 % of a physics step).
-            for pipe in self._pipe_ids:
+            for pipe in self._mesh_ids:
                 p.setCollisionFilterPair(rid, pipe, -1, -1, 0, physicsClientId=c)
         insertion_ratios = t.lateral_friction_ratios()
         for row in self._rollers:
@@ -256,6 +302,9 @@ class SimWorld:
                 p.changeDynamics(rid, j, lateralFriction=t.friction, rollingFriction=0.0, spinningFriction=0.0,
                                  anisotropicFriction=[1.0, 1.0, ratio], physicsClientId=c)
         self._corner_links = [j for row in self._rollers for j in row]
+        if self.settings.wall_contact == "exact":
+            self._make_planes()
+        self._pipe_ids = self._planes + self._mesh_ids
         self._corner_ratio = insertion_ratios * len(self._rollers)
         self._corner_applied = list(self._corner_ratio)   # what Bullet has: changed when it drifts farther
         self._corner_index = {j: k for k, j in enumerate(self._corner_links)}
@@ -273,6 +322,8 @@ class SimWorld:
             p.changeDynamics(rid, j_tilt, jointLowerLimit=-lim, jointUpperLimit=lim, physicsClientId=c)
             p.resetJointState(rid, j_slide, self.preload, 0.0, physicsClientId=c)
         self._seat_modules()
+        if self._planes:
+            self._place_planes()
         for j in self._yaws:
             p.changeDynamics(rid, j, jointLowerLimit=-yaw.limit, jointUpperLimit=yaw.limit, physicsClientId=c)
         self._gears = []
@@ -300,6 +351,62 @@ class SimWorld:
                                        physicsClientId=c)
                     self._yaw_links.append(g)
 
+    def _make_planes(self) -> None:
+        """One static plane per roller, which only that roller collides with; `_place_planes` lays each tangent to
+        the exact wall under its roller before every physics step. A mesh kept for the body's box (a body that
+        can reach the wall) then collides with the box alone."""
+        c, rid = self._client, self._robot
+        self._wall = WallContact(self.network)
+        shape = p.createCollisionShape(p.GEOM_PLANE, planeNormal=[0.0, 0.0, 1.0], physicsClientId=c)
+        hint = self._wall.start_piece(self.start_s)
+        self._plane_hints = [hint] * len(self._corner_links)
+        self._plane_friction = [self.robot.wall_friction] * len(self._corner_links)
+        links = [-1, *range(p.getNumJoints(rid, physicsClientId=c))]
+        rollers = set(self._corner_links)
+        for link in links:
+            if link not in rollers:   # the body's box (only with a mesh) has the bit of no plane
+                p.setCollisionFilterGroupMask(rid, link, 1 << 30, 1 << 30, physicsClientId=c)
+        for pipe in self._mesh_ids:
+            p.setCollisionFilterGroupMask(pipe, -1, 1 << 30, 1 << 30, physicsClientId=c)
+        for k, j in enumerate(self._corner_links):
+            body = p.createMultiBody(0.0, shape, -1, physicsClientId=c)
+            p.changeDynamics(body, -1, lateralFriction=self.robot.wall_friction, rollingFriction=0.0,
+                             spinningFriction=0.0, restitution=0.0, physicsClientId=c)
+            p.setCollisionFilterGroupMask(body, -1, 1 << k, 1 << k, physicsClientId=c)
+            p.setCollisionFilterGroupMask(rid, j, 1 << k, 1 << k, physicsClientId=c)
+            self._planes.append(body)
+        self._place_planes()
+
+    def _roller_touches(self) -> list:
+        """Each roller's touch of the exact wall (mpc3_common.wall_contact), from the rollers' poses now."""
+        c, rid = self._client, self._robot
+        a = self.robot.module.track.roller_radius
+        states = p.getLinkStates(rid, self._corner_links, computeForwardKinematics=1, physicsClientId=c)
+        touches = []
+        for k, st in enumerate(states):
+            touch = self._wall.touch(st[0], a, self._plane_hints[k])
+            self._plane_hints[k] = touch.piece
+            touches.append(touch)
+        return touches
+
+    def _place_planes(self) -> None:
+        c = self._client
+        for k, (body, touch) in enumerate(zip(self._planes, self._roller_touches(), strict=True)):
+            nx, ny, nz = touch.normal
+            w = 1.0 + nz      # the rotation that takes z onto the normal: axis z x n, half angle
+            if w > 1e-9:
+                norm = math.sqrt(nx * nx + ny * ny + w * w)
+                q = (-ny / norm, nx / norm, 0.0, w / norm)
+            else:
+                q = (1.0, 0.0, 0.0, 0.0)
+            p.resetBasePositionAndOrientation(body, touch.point, q, physicsClientId=c)
+            if self.network.friction_patches:
+                mu = self.network.friction_at(touch.s, touch.angle)
+                mu = self.robot.wall_friction if mu is None else mu
+                if mu != self._plane_friction[k]:
+                    self._plane_friction[k] = mu
+                    p.changeDynamics(body, -1, lateralFriction=mu, physicsClientId=c)
+
     def _seat_modules(self) -> None:
         """Extend each module from the preload until its nearest roller touches the wall mesh.
 
@@ -308,9 +415,13 @@ class SimWorld:
         and hit the wall in the first step, since contact points farther than contact_processing_threshold
         are not solved."""
         c, rid = self._client, self._robot
+        touches = dict(zip(self._corner_links, self._roller_touches(), strict=True)) if self._planes else {}
         for j_slide, row in zip(self._slides, self._rollers, strict=True):
-            gaps = [pt[8] for pipe in self._pipe_ids for j in row
-                    for pt in p.getClosestPoints(rid, pipe, SEATING_SEARCH, linkIndexA=j, physicsClientId=c)]
+            if touches:
+                gaps = [touches[j].gap for j in row]
+            else:
+                gaps = [pt[8] for pipe in self._pipe_ids for j in row
+                        for pt in p.getClosestPoints(rid, pipe, SEATING_SEARCH, linkIndexA=j, physicsClientId=c)]
             if gaps and min(gaps) > 0.0:
                 q = p.getJointState(rid, j_slide, physicsClientId=c)[0]
                 p.resetJointState(rid, j_slide, max(q - min(gaps), 0.0), 0.0, physicsClientId=c)
@@ -438,6 +549,8 @@ class SimWorld:
         for _ in range(int(substeps)):
             self._apply_cornering()      # first: it sets the casters' lever torques that the springs add
             self._apply_springs()
+            if self._planes:
+                self._place_planes()
             p.stepSimulation(physicsClientId=c)
             self.step_count += 1
             self.time = self.step_count * self.dt

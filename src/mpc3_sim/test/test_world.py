@@ -48,7 +48,7 @@ def paper():
 
 @pytest.mark.parametrize("mu_deg", [0.0, 30.0, 200.0])
 def test_insertion_state(paper, mu_deg):
-    with SimWorld(ROBOT, paper, mu_deg) as w:
+    with SimWorld(ROBOT, paper, mu_deg, WorldSettings(settle_time=0.0)) as w:   # as inserted, not yet settled
         pr = w.progress()
         assert pr.s == pytest.approx(0.1, abs=1e-9)
         assert pr.offset == pytest.approx(0.0, abs=1e-9)
@@ -74,6 +74,23 @@ def test_insertion_state(paper, mu_deg):
         pos_a = w.module_poses()[0][0]
         d = pos_a - f.position
         assert math.degrees(math.atan2(d @ f.binormal, d @ f.normal)) % 360 == pytest.approx(mu_deg, abs=1e-6)
+
+
+def test_insertion_on_the_exact_wall(paper):
+    """wall_contact: exact: each module extended until its nearest roller touches the exact wall
+    (mpc3_common.wall_contact), which in the round pipe is the preload itself; each roller's plane lies tangent
+    at its touch, where Bullet finds it."""
+    with SimWorld(ROBOT, paper, 30.0, WorldSettings(wall_contact="exact", settle_time=0.0)) as w:
+        js = w.joint_state()
+        idx = [w.joint_names.index(f"module_{x}_slide") for x in "abc"]
+        preload = ROBOT.module.extended_contact_radius - paper.inner_radius
+        np.testing.assert_allclose(js.position[idx], preload, atol=1e-9)
+        touches = dict(zip(w._corner_links, w._roller_touches(), strict=True))
+        for row in w._rollers:
+            assert min(touches[j].gap for j in row) == pytest.approx(0.0, abs=1e-9)
+        for plane, j in zip(w._planes, w._corner_links, strict=True):
+            pts = pybullet.getClosestPoints(w._robot, plane, 0.01, linkIndexA=j, physicsClientId=w._client)
+            assert len(pts) == 1 and pts[0][8] == pytest.approx(touches[j].gap, abs=1e-9)
 
 
 def test_same_torques_give_bit_identical_states(paper):
@@ -194,6 +211,26 @@ def test_pipe_mesh_and_low_friction_patch_bodies():
         assert len(w._pipe_ids) == 2
 
 
+def test_each_roller_touches_its_own_plane_with_the_friction_of_the_wall_under_it():
+    """The exact wall: one plane per roller and no wall mesh; a plane under a low-friction patch takes the
+    patch's friction, the others the wall's."""
+    net = network("paper_low_friction")
+    elbow = net.sections[1]
+    with SimWorld(ROBOT, net, 0.0, WorldSettings(wall_contact="exact"),
+                  start_s=elbow.s_start + elbow.length / 2) as w:   # track A on the patch
+        assert w._pipe_ids == w._planes and len(w._planes) == 9
+        w.step([0.0, 0.0, 0.0], 24)
+        frictions = []
+        for plane, touch in zip(w._planes, w._roller_touches(), strict=True):
+            patch = net.friction_at(touch.s, touch.angle)
+            frictions.append(pybullet.getDynamicsInfo(plane, -1, physicsClientId=w._client)[1])
+            assert frictions[-1] == pytest.approx(ROBOT.wall_friction if patch is None else patch)
+        assert frictions[:3] == [0.1] * 3 and frictions[3:] == [ROBOT.wall_friction] * 6
+        points = pybullet.getContactPoints(bodyA=w._robot, physicsClientId=w._client)
+        # every contact is a roller on its own plane
+        assert points and all(w._planes[w._corner_links.index(cp[3])] == cp[2] for cp in points)
+
+
 def test_a_robot_that_does_not_fit_is_refused():
     narrow = network()
     narrow.inner_radius = 0.12
@@ -223,8 +260,11 @@ def test_sim_parameter_defaults_are_the_world_defaults():
 
 def test_the_grip_across_each_roller_follows_its_slip_angle(paper):
     law = ROBOT.module.track.cornering
-    with SimWorld(ROBOT, paper, 0.0) as w:
+    with SimWorld(ROBOT, paper, 0.0, WorldSettings(settle_time=0.0)) as w:
         assert np.all(w.lateral_friction_ratios() == law.min_ratio)
+    with SimWorld(ROBOT, paper, 0.0) as w:
+        # settled, the rollers hardly slid sideways while the robot came to rest
+        assert w.lateral_friction_ratios().max() < 0.2 * law.max_ratio
         servo = MeanAngleServo()
         servo.drive(w, 1.0)
         rolling = w.lateral_friction_ratios()
@@ -313,3 +353,26 @@ def test_the_foot_lever_moves_each_casters_sideways_force_under_its_centre(paper
     with SimWorld(with_lever("contact", cornering), paper, 60.0, start_s=0.85) as w:
         MeanAngleServo().drive(w, 0.2)
         assert np.all(w.caster_lever_torques() == 0.0)
+
+
+def test_the_robot_settles_with_its_tracks_held_and_reports_the_holding_torques(paper):
+    """Before t = 0 the robot comes to rest on its springs with its tracks held: in the vertical pipe each track
+    holds a third of the weight on its sprocket, reported as the drive joint's effort at t = 0. Driven with those
+    torques it does not drop (unsettled and unpowered, it falls at about 0.1 m/s within one control step)."""
+    with SimWorld(ROBOT, paper, 30.0) as w:
+        c, rid = w._client, w._robot
+        mass = sum(pybullet.getDynamicsInfo(rid, link, physicsClientId=c)[0]
+                   for link in range(-1, pybullet.getNumJoints(rid, physicsClientId=c)))
+        weight_share = mass * 9.81 * ROBOT.module.track.sprocket_radius / 3.0
+        assert w.time == 0.0 and w.step_count == 0
+        js = w.joint_state()
+        # together the tracks carry the weight; each its share, as the contacts on the facets divide it
+        assert js.effort[:3].sum() == pytest.approx(3 * weight_share, rel=0.02)
+        np.testing.assert_allclose(js.effort[:3], weight_share, rtol=0.1)
+        assert np.linalg.norm(w.body_state().linear_velocity) < 1e-3
+        assert w.progress().s == pytest.approx(0.1, abs=1e-3)
+        w.step(js.effort[:3], 8)
+        assert np.all(w.track_speeds() > 0.0)
+    with SimWorld(ROBOT, paper, 30.0, WorldSettings(settle_time=0.0)) as w:
+        w.step([0.0, 0.0, 0.0], 8)
+        assert np.all(w.track_speeds() < -0.05)
