@@ -4,7 +4,7 @@ against Kim et al.'s law as kim_by_hand writes it out.
 The bag is read here with rosbags, not with the project's analysis: the track surface speeds come from the
 drive joints' velocities on /joint_states times the sprocket radius of config/robot.yaml, the body's arc length
 from /mpc3/progress (matched by its stamp), and each track's mean is taken over the steady part of each section,
-while the whole body is inside it. The straights must be within 1 % of the commanded speed, the bends within
+while the whole body is inside it, 20 mm in from its ends. The straights must be within 1 % of the commanded speed, the bends within
 1.5 % of Kim's speeds at the tracks' own mean. Then `analyze` on the same bag must find the same means and the same
 theory, so the analysis is checked on a bag recorded by the real nodes.
 """
@@ -38,6 +38,9 @@ SPROCKET_RADIUS = ROBOT["module"]["track"]["sprocket_radius"]
 HALF_LENGTH = ROBOT["body"]["length"] / 2.0
 V_COMMANDED = INPUT_SPEED / 10.0 * SPROCKET_RADIUS   # the 3-OOD's 10:1 from the input shaft to the tracks
 STRAIGHT_TOL, BEND_TOL = 0.01, 0.015
+# m: a steady window keeps this far in from both ends of its section (as analyze's default settle margin): the
+# robot starts from rest at the entry (its acceleration takes about 10 mm) and settles into each section it enters
+MARGIN = 0.02
 
 
 def track_speeds_and_arc_length(bag) -> tuple[np.ndarray, np.ndarray]:
@@ -97,9 +100,9 @@ def steady_means(s: np.ndarray, speeds: np.ndarray) -> list[tuple[int, dict, np.
     """(index, section, each track's mean speed) of every section long enough to hold the whole body."""
     out = []
     for k, (start, end, sec) in enumerate(sections_by_hand()):
-        if end - start <= 2.0 * HALF_LENGTH:
+        if end - start <= 2.0 * (HALF_LENGTH + MARGIN):
             continue                 # the last straight, 150 mm: the 200 mm body is never wholly inside it
-        inside = (s >= start + HALF_LENGTH) & (s <= end - HALF_LENGTH)
+        inside = (s >= start + HALF_LENGTH + MARGIN) & (s <= end - HALF_LENGTH - MARGIN)
         assert inside.sum() >= 30, f"section {k}: {inside.sum()} samples in its steady window"
         out.append((k, sec, speeds[inside].mean(axis=0)))
     return out

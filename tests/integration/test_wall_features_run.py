@@ -85,8 +85,12 @@ def test_over_a_weld_bead_the_front_ends_go_in_first_and_by_the_beads_height(tmp
     rear_in = rise(s, rear, rear_on, base_rear)
     print(f"front ends over the bead {front_in * 1e3} mm (rear ends then {rear_then * 1e3}); rear ends over it "
           f"{rear_in * 1e3} mm")
-    np.testing.assert_allclose(front_in, BEAD_H, atol=0.5e-3)
-    np.testing.assert_allclose(rear_in, BEAD_H, atol=0.5e-3)
+    # a module's unsprung end bounces as its 40 mm roller meets a bead this narrow at 50 mm/s (its compression
+    # dips by 1-2 mm mid-crossing), so each peak depends on where in the bounce the crest comes: the three together
+    # go in by the bead's height, each within 1 mm of it
+    assert front_in.mean() == pytest.approx(BEAD_H, abs=0.5e-3) and rear_in.mean() == pytest.approx(BEAD_H, abs=0.5e-3)
+    np.testing.assert_allclose(front_in, BEAD_H, atol=1e-3)
+    np.testing.assert_allclose(rear_in, BEAD_H, atol=1e-3)
     assert np.all(rear_then < BEAD_H / 2), "the rear ends went in with the front ones: no asymmetric compression"
 
 

@@ -12,7 +12,7 @@ lengths and angles about the point under the centre (and refined between grid li
 
 Scalar maths on tuples for the round wall: it runs for nine rollers every physics step, where numpy's per-call
 cost would be most of the work. The world lays a plane tangent to the wall at each roller's touch, so that the
-contact solver sees the exact wall (docs/model.md, "The wall the rollers touch").
+contact solver sees the exact wall (docs/model.md, "The exact wall, measured against the mesh").
 """
 
 from __future__ import annotations
