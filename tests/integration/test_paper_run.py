@@ -4,9 +4,9 @@ against Kim et al.'s law as kim_by_hand writes it out.
 The bag is read here with rosbags, not with the project's analysis: the track surface speeds come from the
 drive joints' velocities on /joint_states times the sprocket radius of config/robot.yaml, the body's arc length
 from /mpc3/progress (matched by its stamp), and each track's mean is taken over the steady part of each section,
-while the whole body is inside it, 20 mm in from its ends. The straights must be within 1 % of the commanded speed, the bends within
-1.5 % of Kim's speeds at the tracks' own mean. Then `analyze` on the same bag must find the same means and the same
-theory, so the analysis is checked on a bag recorded by the real nodes.
+while the whole body is inside it, 20 mm in from its ends. The straights must be within 1 % of the commanded
+speed, the bends within 1.5 % of Kim's speeds at the tracks' own mean. Then `analyze` on the same bag must find
+the same means and the same theory, so the analysis is checked on a bag recorded by the real nodes.
 """
 
 from __future__ import annotations
