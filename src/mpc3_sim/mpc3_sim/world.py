@@ -354,7 +354,8 @@ class SimWorld:
     def _make_planes(self) -> None:
         """One static plane per roller, which only that roller collides with; `_place_planes` lays each tangent to
         the exact wall under its roller before every physics step. A mesh kept for the body's box (a body that
-        can reach the wall) then collides with the box alone."""
+        can reach the wall) then collides with the box alone. Roller k and its plane share collision bit k (at most
+        27 rollers: bits 0-26); the box, the other links and the mesh have bit 30."""
         c, rid = self._client, self._robot
         self._wall = WallContact(self.network)
         shape = p.createCollisionShape(p.GEOM_PLANE, planeNormal=[0.0, 0.0, 1.0], physicsClientId=c)
@@ -408,7 +409,8 @@ class SimWorld:
                     p.changeDynamics(body, -1, lateralFriction=mu, physicsClientId=c)
 
     def _seat_modules(self) -> None:
-        """Extend each module from the preload until its nearest roller touches the wall mesh.
+        """Extend each module from the preload until its nearest roller touches the wall (the mesh, or with the
+        exact wall the roller's touch).
 
         The preload is computed for the round pipe; the faceted wall lies up to r (1 / cos(pi / facets) - 1)
         (0.3 mm at 48 facets) farther out between facet middles. A roller left that far off would spring out
