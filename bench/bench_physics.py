@@ -16,6 +16,7 @@ touches a bend's wall, the body centred and aligned), with how far those rows th
     python bench/bench_physics.py --control-rate 240   # torques exchanged every physics step
     python bench/bench_physics.py --quick              # mu = 0 only, stops after the elbow
     python bench/bench_physics.py --ensemble 5         # 5 runs per mu: bend errors as mean +- s.d.
+    python bench/bench_physics.py --wall-contact exact # the rollers against the exact wall, not the mesh
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ import argparse
 import numpy as np
 from paper_run import (
     COL_S,
+    WALL_CONTACTS,
     ConfigError,
     WorldSettings,
     body_heading_error,
@@ -69,6 +71,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="change config/robot.yaml for this run: a dotted key under robot and a YAML value, e.g. "
                          "module.track.cornering.max_ratio=0.45 or module.track.roller_yaw=null; repeatable")
     ap.add_argument("--gravity", type=float, default=WorldSettings.gravity, help="m/s^2 (0: the bends' geometry alone)")
+    ap.add_argument("--wall-contact", choices=WALL_CONTACTS, default=WorldSettings.wall_contact,
+                    help="what the rollers touch (default %(default)s; docs/model.md, 'The exact wall')")
+    ap.add_argument("--friction-cone", action="store_true",
+                    help="Bullet's implicit friction cone instead of the pyramid (docs/model.md, 'Friction pyramid')")
     args = ap.parse_args(argv)
     network = paper_network()
     try:
@@ -77,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(str(exc))
     settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations,
                              solver_residual_threshold=args.residual_threshold,
-                             contact_processing_threshold=args.contact_processing, gravity=args.gravity)
+                             contact_processing_threshold=args.contact_processing, gravity=args.gravity,
+                             wall_contact=args.wall_contact, friction_cone=args.friction_cone)
     mus = args.mu if args.mu else ([0.0] if args.quick else [0.0, 30.0, 60.0])
     stop = network.sections[1].s_end if args.quick else None
     control = args.control_rate or settings.physics_rate_hz
@@ -117,10 +124,14 @@ def main(argv: list[str] | None = None) -> int:
                 fixed, measured, rows_fixed, rows_measured, strict=True):
             ok = bool(abs(err).max() <= TOLERANCE[kind])
             all_ok &= ok
+            lo, hi = windows[idx]
+            steady = (res.rows[:, COL_S] >= lo) & (res.rows[:, COL_S] <= hi)
+            sd = 100.0 * res.track_speeds[steady].std(axis=0) / res.track_speeds[steady].mean(axis=0)
             print(f"  section {idx} {kind:8s} measured A/B/C {meas[0] * 1e3:6.2f} {meas[1] * 1e3:6.2f} "
                   f"{meas[2] * 1e3:6.2f} mm/s  theory {theo[0] * 1e3:6.2f} {theo[1] * 1e3:6.2f} "
                   f"{theo[2] * 1e3:6.2f}  error % {err[0]:+5.2f} {err[1]:+5.2f} {err[2]:+5.2f}  "
-                  f"(target {TOLERANCE[kind]:g} %: {'ok' if ok else 'MISSED'})")
+                  f"(target {TOLERANCE[kind]:g} %: {'ok' if ok else 'MISSED'}); sd % of the mean "
+                  f"{sd[0]:4.1f} {sd[1]:4.1f} {sd[2]:4.1f}")
             print(f"  {'':18s}vs Kim at the measured mu (mean {section_mu(res, *windows[idx]):5.1f} deg) and v"
                   f" (mean {meas.mean() * 1e3:5.2f} mm/s): error % {err_m[0]:+5.2f} {err_m[1]:+5.2f} "
                   f"{err_m[2]:+5.2f}  ({'ok' if abs(err_m).max() <= TOLERANCE[kind] else 'MISSED'})")

@@ -42,7 +42,7 @@ from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
 from mpc3_sim.robot_model import MODULES, yawed_rollers  # noqa: E402
 from mpc3_sim.sim_messages import quaternion_matrix  # noqa: E402
-from mpc3_sim.world import SimWorld, WorldSettings  # noqa: E402
+from mpc3_sim.world import WALL_CONTACTS, SimWorld, WorldSettings  # noqa: E402
 
 PAPER_INPUT_SPEED = 4.0 * math.pi              # rad/s, 120 rpm on the input shaft
 V_MEAN = 12.0 * 2.0 * math.pi / 60.0 * 0.04    # m/s, 50.27 mm/s: 12 rpm on 40 mm sprockets
@@ -59,10 +59,11 @@ MAX_SLIDE_BACK = 0.02      # m
 MAX_OFFSET = 0.03          # m, body centre from the centreline
 MAX_SLOW = 1.15            # traversal time / (D_R / v): slower than this is wedging
 
-__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "ConfigError", "PaperRunResult", "SimWorld",
-           "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed", "front_caster_yaws",
-           "kim_errors", "largest_turn", "make_paper_drivetrain", "paper_network", "paper_robot", "paper_run",
-           "section_mu", "steady_section_speeds", "theoretical_track_speeds", "traversal_faults"]
+__all__ = ["COL_MU", "COL_S", "COL_SPEEDS", "ROBOT_YAML", "V_MEAN", "WALL_CONTACTS", "ConfigError", "PaperRunResult",
+           "SimWorld", "WorldSettings", "body_heading_error", "differential_values", "front_caster_needed",
+           "front_caster_yaws", "kim_errors", "largest_turn", "make_paper_drivetrain", "paper_network",
+           "paper_robot", "paper_run", "section_mu", "steady_section_speeds", "theoretical_track_speeds",
+           "traversal_faults"]
 
 
 def differential_values(path: Path = DIFFERENTIAL_PARAMS, **overrides: Any) -> dict[str, Any]:

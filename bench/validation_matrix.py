@@ -34,6 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from paper_run import (
     REPO,
     V_MEAN,
+    WALL_CONTACTS,
+    WorldSettings,
     paper_network,
     paper_robot,
     paper_run,
@@ -72,6 +74,7 @@ class Member:
     d_s: float             # m added to the insertion arc length
     start: str = RUNNER    # RUNNER: 120 rpm from t = 0; BY_HAND: 0 until command_time, then 120 rpm
     command_time: float = 0.0
+    world: tuple[tuple[str, object], ...] = ()   # WorldSettings fields other than the defaults (--wall-contact)
 
     @property
     def case(self) -> str:
@@ -131,14 +134,16 @@ def angle_difference(a_deg: float, b_deg: float) -> float:
     return d - 360.0 if d > 180.0 else d
 
 
-def members_of(network: str, mu_deg: float, count: int, start: str = RUNNER) -> list[Member]:
+def members_of(network: str, mu_deg: float, count: int, start: str = RUNNER,
+               world: tuple[tuple[str, object], ...] = ()) -> list[Member]:
     """`count` members spread symmetrically about the nominal insertion (the middle one is the nominal run); by
     hand, their commands come BY_HAND_DELAYS[0] to [1] s after the start, evenly spread."""
     half = (count - 1) / 2.0
     lo, hi = BY_HAND_DELAYS
     return [Member(network, mu_deg, k, MEMBER_MU_STEP * (k - half) / max(half, 1.0),
                    MEMBER_S_STEP * (k - half) / max(half, 1.0), start,
-                   lo + (hi - lo) * k / max(count - 1, 1) if start == BY_HAND else 0.0) for k in range(count)]
+                   lo + (hi - lo) * k / max(count - 1, 1) if start == BY_HAND else 0.0, world)
+            for k in range(count)]
 
 
 def run_member(member: Member) -> MemberResult:
@@ -146,6 +151,7 @@ def run_member(member: Member) -> MemberResult:
     network = paper_network(member.network)
     half = robot.body.length / 2.0
     res = paper_run(member.mu_deg + member.d_mu, robot=robot, network=network, control_rate_hz=CONTROL_RATE,
+                    settings=WorldSettings(**dict(member.world)),
                     max_time=member.command_time + 1.3 * network.length / V_MEAN + 10.0, start_s=half + member.d_s,
                     command_time=member.command_time)
     out = MemberResult(member, traversal_faults(res, network, half), sim_time=res.sim_time,
@@ -267,9 +273,10 @@ def render(results: Sequence[MemberResult], wall_s: float, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def all_members(members: int, quick: bool) -> list[Member]:
+def all_members(members: int, quick: bool, world: tuple[tuple[str, object], ...] = ()) -> list[Member]:
     cases = CASES if not quick else (("paper", (45.0,), BY_HAND), ("short_radius_elbow", (0.0,), RUNNER))
-    return [m for network, mus, start in cases for mu in mus for m in members_of(network, mu, members, start)]
+    return [m for network, mus, start in cases for mu in mus
+            for m in members_of(network, mu, members, start, world)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -278,10 +285,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--members", type=int, default=5, help="ensemble members per case (default 5)")
     ap.add_argument("--quick", action="store_true", help="two cases only (a check of the matrix itself)")
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "validation.md")
+    ap.add_argument("--wall-contact", choices=WALL_CONTACTS, default=WorldSettings.wall_contact,
+                    help="what the rollers touch (default %(default)s; docs/model.md, 'The exact wall')")
+    ap.add_argument("--friction-cone", action="store_true",
+                    help="Bullet's implicit friction cone instead of the pyramid (docs/model.md, 'Friction pyramid')")
     args = ap.parse_args(argv)
     from tqdm import tqdm
 
-    todo = all_members(args.members, args.quick)
+    world = tuple((k, v) for k, v in (("wall_contact", args.wall_contact), ("friction_cone", args.friction_cone))
+                  if v != getattr(WorldSettings, k))
+    todo = all_members(args.members, args.quick, world)
     t0 = time.monotonic()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = list(tqdm(pool.map(run_member, todo), total=len(todo), unit="run", desc="validation matrix",
