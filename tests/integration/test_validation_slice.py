@@ -12,13 +12,11 @@ pytestmark = pytest.mark.slow
 
 # (network, mu in deg, start, known miss or None): the worst cases of the matrix, and its closest pass
 SLICE = (
-    ("paper", 75.0, RUNNER, None),        # elbow, track B +1.48 % from the band: the closest pass
-    ("paper", 90.0, BY_HAND, None),       # U-bend, the measured mu 1.8 deg off: the by-hand start's closest pass
-    ("paper", 285.0, RUNNER, "elbow: the outer track (C) +1.64 % over the band; it slips 3 % against the wall"),
-    ("short_radius_elbow", 100.0, RUNNER, "R / r = 2.5 elbow: track B +1.85 % over the band, mu drifts -2.7 deg"),
-    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -3.6 deg; track A -1.30 % in the straight after"),
-    ("chain_3d", 100.0, RUNNER, "four bends: the robot rolls up to -6.9 deg; bends 3.0 % off Kim at the "
-                                "commanded mu"),
+    ("paper", 210.0, RUNNER, None),       # the passing case closest to the bend target (a member -1.49 % off the band)
+    ("paper", 60.0, BY_HAND, None),       # the by-hand start's closest (a member -1.45 % off the band in the U-bend)
+    ("short_radius_elbow", 100.0, RUNNER, "R / r = 2.5 elbow: track A -1.74 % from the band, mu drifts -2.4 deg"),
+    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -4.5 deg; track A -1.62 % from the band"),
+    ("chain_3d", 100.0, RUNNER, "four bends: the robot rolls up to -8.2 deg; the last bend +4.97 % from the band"),
 )
 
 def _case(network: str, mu: float, start: str, miss: str | None):
