@@ -319,3 +319,29 @@ def test_a_progress_without_a_finite_s_is_ignored_by_predefined(node_env, tmp_pa
         assert proc.proc.poll() is None
         assert proc.stop(signal.SIGTERM) == 0
         assert "Traceback" not in proc.log()
+
+
+def test_the_servo_starts_from_the_load_the_sim_held_the_tracks_with(node_env, tmp_path, harness):
+    """The sim settles the robot with its tracks held and sends the holding torques as the drive joints' effort in
+    its first joint state: the node's first reply holds the same load (the 3-OOD: their mean on every track), with
+    no command yet; after a reset (the stamp goes back) it starts again from the new state's load."""
+    held = {"track_a": 0.27, "track_b": 0.30, "track_c": 0.29}
+
+    def first_state(stamp_ns: int):
+        msg = harness.joint_state((0.0, 0.0, 0.0), stamp_ns)
+        msg.effort = [held.get(n, 0.0) for n in msg.name]
+        return msg
+
+    with start(node_env, tmp_path, side_gear_inertia=0.0) as proc:
+        harness.wait_connected()
+        for stamp_ns in (0, round(DT * 1e9)):
+            if stamp_ns:   # a second start, after a step: the node resets and takes the load again
+                harness.step((0.0, 0.0, 0.0), 2 * stamp_ns)
+                held = {k: 0.8 * v for k, v in held.items()}
+            msg = first_state(stamp_ns)
+            publish_until(lambda msg=msg: harness.js_pub.publish(msg), lambda s=stamp_ns: s in harness.torques,
+                          10.0, harness.spin, "the reply to the first joint state")
+            mean = sum(held.values()) / 3.0
+            assert efforts(harness.torques[stamp_ns]) == pytest.approx([mean] * 3, rel=1e-9)
+        assert proc.stop(signal.SIGTERM) == 0
+        assert "Traceback" not in proc.log()
