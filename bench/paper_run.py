@@ -1,8 +1,9 @@
 """The paper's run without ROS: mpc3_sim's SimWorld driven by mpc3_differential's 3-OOD, stepped like the nodes.
 
 One control step mirrors the lockstep of sim_node and differential_node: the sim's joint state (stamp t_n) goes
-to `Drivetrain.step(track velocities, motor command, t_n - t_{n-1})` (dt = 0 on the first step, as the node
-does), and the torques it returns are applied for the physics substeps of that control step. The drivetrain is
+to `Drivetrain.step(track velocities, motor command, t_n - t_{n-1})` (dt = 0 on the first step, which starts
+from the drive joints' efforts at t = 0, the load the settled robot was held with, as the node does), and the
+torques it returns are applied for the physics substeps of that control step. The drivetrain is
 built with `make_drivetrain` from the values of config/params/differential.yaml (the node's parameter names),
 the motor command is the paper's 120 rpm on the input shaft from t = 0.
 
