@@ -35,7 +35,8 @@ FEATURE_SEARCH_ANGLE = 9  # grid lines round the pipe over +-a / r, for features
 class WallTouch:
     """A sphere's contact with the wall (world frame): the wall point it is nearest, the wall's unit normal there
     (into the pipe, toward the sphere's centre), the gap from the sphere's surface (m; negative: it presses in),
-    the arc length and angle about the axis of the point, and the piece of centreline it was found on."""
+    the arc length and angle about the axis of the point (the angle is worked out only where the network has
+    friction patches or wall features, else 0), and the piece of centreline it was found on."""
 
     point: Vec
     normal: Vec
