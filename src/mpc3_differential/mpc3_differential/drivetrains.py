@@ -107,6 +107,12 @@ class Drivetrain(ABC):
     def reset(self) -> None:
         """Back to rest (the simulator was reset)."""
 
+    @staticmethod
+    def held_load(track_torques: np.ndarray) -> np.ndarray | None:
+        """The three holding torques as floats, or None where they are not three finite values."""
+        tau = np.asarray(track_torques, dtype=float)
+        return tau if tau.shape == (3,) and bool(np.all(np.isfinite(tau))) else None
+
     @abstractmethod
     def start_from_load(self, track_torques: np.ndarray) -> None:
         """Start the servo(s) from the torques (N m, (3,)) that hold the tracks at rest (the sim's drive joint
@@ -158,10 +164,10 @@ class SingleMotorDrivetrain(Drivetrain):
         """(3,) track torques per N m of motor torque at rest."""
 
     def start_from_load(self, track_torques: np.ndarray) -> None:
-        g = self.output_gain()
-        tau = np.asarray(track_torques, dtype=float)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+        tau = self.held_load(track_torques)
+        if tau is None:
             return
+        g = self.output_gain()
         # the motor torque whose track torques add up to the held ones: together they carry the robot
         self.motor.servo.preload(float(tau.sum()) / float(g.sum()))
 
@@ -307,8 +313,8 @@ class PredefinedDrivetrain(Drivetrain):
         return self.torques
 
     def start_from_load(self, track_torques: np.ndarray) -> None:
-        tau = np.asarray(track_torques, dtype=float)
-        if tau.shape != (3,) or not np.all(np.isfinite(tau)):
+        tau = self.held_load(track_torques)
+        if tau is None:
             return
         for servo, t in zip(self.servos, tau, strict=True):
             servo.preload(float(t))

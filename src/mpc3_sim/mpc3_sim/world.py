@@ -237,11 +237,7 @@ class SimWorld:
         held = np.zeros(3)
         tail = max(1, steps // 4)
         for n in range(steps):
-            self._apply_cornering()
-            self._apply_springs()
-            if self._planes:
-                self._place_planes()
-            p.stepSimulation(physicsClientId=c)
+            self._physics_step()
             if n >= steps - tail:
                 held += [st[3] for st in p.getJointStates(rid, self._drive, physicsClientId=c)]
         p.setJointMotorControlArray(rid, self._drive, p.VELOCITY_CONTROL, forces=[0.0] * 3, physicsClientId=c)
@@ -547,15 +543,19 @@ class SimWorld:
         if substeps < 1:
             raise ValueError(f"substeps must be >= 1, got {substeps}")
         self._last_torques = tau.copy()
-        c = self._client
         for _ in range(int(substeps)):
-            self._apply_cornering()      # first: it sets the casters' lever torques that the springs add
-            self._apply_springs()
-            if self._planes:
-                self._place_planes()
-            p.stepSimulation(physicsClientId=c)
+            self._physics_step()
             self.step_count += 1
             self.time = self.step_count * self.dt
+
+    def _physics_step(self) -> None:
+        """One physics step with the per-step laws applied: the clock is the caller's (step, or _settle before
+        t = 0)."""
+        self._apply_cornering()      # first: it sets the casters' lever torques that the springs add
+        self._apply_springs()
+        if self._planes:
+            self._place_planes()
+        p.stepSimulation(physicsClientId=self._client)
 
     def reset(self) -> None:
         """Back to the insertion state at time 0 (the world is rebuilt, so a reset run repeats bit for bit)."""
