@@ -73,6 +73,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gravity", type=float, default=WorldSettings.gravity, help="m/s^2 (0: the bends' geometry alone)")
     ap.add_argument("--wall-contact", choices=WALL_CONTACTS, default=WorldSettings.wall_contact,
                     help="what the rollers touch (default %(default)s; docs/model.md, 'The exact wall')")
+    ap.add_argument("--wall-facets", type=int, default=WorldSettings.wall_facets,
+                    help="polygon sides of the wall mesh (default %(default)s; docs/model.md, 'The exact wall')")
     ap.add_argument("--friction-cone", action="store_true",
                     help="Bullet's implicit friction cone instead of the pyramid (docs/model.md, 'Friction pyramid')")
     args = ap.parse_args(argv)
@@ -84,7 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     settings = WorldSettings(physics_rate_hz=args.physics_rate, solver_iterations=args.iterations,
                              solver_residual_threshold=args.residual_threshold,
                              contact_processing_threshold=args.contact_processing, gravity=args.gravity,
-                             wall_contact=args.wall_contact, friction_cone=args.friction_cone)
+                             wall_contact=args.wall_contact, friction_cone=args.friction_cone,
+                             wall_facets=args.wall_facets)
     mus = args.mu if args.mu else ([0.0] if args.quick else [0.0, 30.0, 60.0])
     stop = network.sections[1].s_end if args.quick else None
     control = args.control_rate or settings.physics_rate_hz
