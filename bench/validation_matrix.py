@@ -74,7 +74,7 @@ class Member:
     d_s: float             # m added to the insertion arc length
     start: str = RUNNER    # RUNNER: 120 rpm from t = 0; BY_HAND: 0 until command_time, then 120 rpm
     command_time: float = 0.0
-    world: tuple[tuple[str, object], ...] = ()   # WorldSettings fields other than the defaults (--wall-contact)
+    world: tuple[tuple[str, object], ...] = ()   # WorldSettings fields other than the defaults (--wall-contact ...)
 
     @property
     def case(self) -> str:
@@ -289,11 +289,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="what the rollers touch (default %(default)s; docs/model.md, 'The exact wall')")
     ap.add_argument("--friction-cone", action="store_true",
                     help="Bullet's implicit friction cone instead of the pyramid (docs/model.md, 'Friction pyramid')")
+    ap.add_argument("--wall-facets", type=int, default=WorldSettings.wall_facets,
+                    help="polygon sides of the wall mesh (default %(default)s; docs/model.md, 'The exact wall')")
     args = ap.parse_args(argv)
     from tqdm import tqdm
 
-    world = tuple((k, v) for k, v in (("wall_contact", args.wall_contact), ("friction_cone", args.friction_cone))
-                  if v != getattr(WorldSettings, k))
+    chosen = (("wall_contact", args.wall_contact), ("friction_cone", args.friction_cone),
+              ("wall_facets", args.wall_facets))
+    world = tuple((k, v) for k, v in chosen if v != getattr(WorldSettings, k))
     todo = all_members(args.members, args.quick, world)
     t0 = time.monotonic()
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
