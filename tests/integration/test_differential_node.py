@@ -266,10 +266,10 @@ def test_diagnostics_name_the_drivetrain(node_env, tmp_path, harness):
 
 
 @pytest.mark.parametrize(("parameters", "needle", "allowed"), [
-    ({"k": -1.0}, "parameter 'k'", "[1, 1000]"),
-    ({"drivetrain": "tank"}, "parameter 'drivetrain'", "one of ood3, rigid, mrinspect, predefined"),
-    ({"max_acceleration": 0.0}, "parameter 'max_acceleration'", "[0.01, 1e+06] rad/s^2"),
-    ({"servo_kp": 11.0}, "parameter 'servo_kp'", "[0, 10] N m s/rad"),
+    ({"k": -1.0}, "parameter k:", "[1, 1000]"),
+    ({"drivetrain": "tank"}, "parameter drivetrain:", "one of ood3, rigid, mrinspect, predefined"),
+    ({"max_acceleration": 0.0}, "parameter max_acceleration:", "[0.01, 1e+06] rad/s^2"),
+    ({"servo_kp": 11.0}, "parameter servo_kp:", "[0, 10] N m s/rad"),
 ])
 def test_invalid_parameters_at_start_up_exit_2_with_one_clear_line(node_env, tmp_path, parameters, needle,
                                                                    allowed):

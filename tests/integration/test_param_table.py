@@ -26,7 +26,7 @@ def test_a_static_parameter_keeps_its_value_a_dynamic_one_is_checked():
     assert refuse_change(TABLE, "rate", 60.0, 30.0) is None
     assert refuse_change(TABLE, "rate", 0.0, 30.0) == "rate: 0.0 is not in [0.1, 1000] Hz"
     assert refuse_change(TABLE, "rate", math.nan, 30.0) == "rate: nan is not finite"
-    assert refuse_change(TABLE, "divider", True, 1) == "divider: True is not a number"
+    assert refuse_change(TABLE, "divider", True, 1) == "divider: True is not a number in [1, 100]"
     assert refuse_change(TABLE, "divider", 2.5, 1) == "divider: 2.5 is not an integer in [1, 100]"
     assert refuse_change(TABLE, "use_sim_time", True, False) is None          # not in the table: not ours
 
@@ -38,6 +38,11 @@ def test_descriptors_carry_the_type_and_the_range():
     assert d.type == ParameterType.PARAMETER_DOUBLE and d.floating_point_range[0].from_value == pytest.approx(0.1)
     assert not d.read_only and d.additional_constraints == "allowed: [0.1, 1000] Hz"
     assert TABLE["mode"].descriptor().additional_constraints == "cannot change while the node runs"
+    # a double takes an integer (`-p rate:=60`); check() still refuses what is not a number
+    assert TABLE["rate"].descriptor().dynamic_typing
+    assert not TABLE["divider"].descriptor().dynamic_typing and not TABLE["mode"].descriptor().dynamic_typing
+    assert TABLE["rate"].check(60) is None
+    assert TABLE["rate"].check("fast") == "'fast' is not a number in [0.1, 1000] Hz"
 
 
 def test_the_differential_words_its_refusals_like_the_other_nodes():

@@ -150,17 +150,17 @@ class ParamClient:
 
 RUNTIME_CASES = {
     # node: [(parameter, bad value, words one of which the reason must contain)], then (parameter, good value)
-    "differential": ([("max_speed", "fast", ("type",)), ("max_speed", 0.0, ("range",)),
+    "differential": ([("max_speed", "fast", ("type", "not a number")), ("max_speed", 0.0, ("range",)),
                       ("max_speed", math.nan, ("range", "finite")), ("servo_ki", 1e9, ("range",)),
                       ("state_publish_divider", 0, ("range",)), ("drivetrain", "rigid", ("cannot change",)),
                       ("k", 40.0, ("cannot change",))],
                      ("max_speed", 15.0)),
-    "sim": ([("torque_timeout", "soon", ("type",)), ("torque_timeout", 0.0, ("range", "not in")),
+    "sim": ([("torque_timeout", "soon", ("type", "not a number")), ("torque_timeout", 0.0, ("range", "not in")),
              ("real_time_factor", math.inf, ("range", "finite")), ("max_track_torque", -1.0, ("range", "not in")),
              ("mode", "realtime", ("cannot change",)), ("physics_rate_hz", 480.0, ("cannot change",)),
              ("use_sim_time", True, ("clock source",))],
             ("torque_timeout", 0.5)),
-    "monitor": ([("peer_timeout", "later", ("type",)), ("peer_timeout", 0.0, ("range", "not in")),
+    "monitor": ([("peer_timeout", "later", ("type", "not a number")), ("peer_timeout", 0.0, ("range", "not in")),
                  ("slip_warn_threshold", math.nan, ("range", "finite")), ("stall_time", 1e9, ("range", "not in")),
                  ("storage", "sqlite3", ("cannot change",)), ("record", False, ("cannot change",))],
                 ("peer_timeout", 3.0)),
@@ -188,5 +188,28 @@ def test_parameters_set_at_run_time_are_validated_or_refused(node_env, tmp_path,
             assert proc.proc.poll() is None
             assert proc.stop(signal.SIGTERM) == 0, proc.log()
             assert "Traceback" not in proc.log()
+    finally:
+        client.close()
+
+
+INTEGER_FOR_DOUBLE = {"differential": ("max_speed", 15, 12), "monitor": ("peer_timeout", 3, 4)}
+
+
+@pytest.mark.parametrize("node", sorted(INTEGER_FOR_DOUBLE))
+def test_an_integer_given_for_a_double_is_that_double(node_env, tmp_path, rclpy_context, node):
+    """`-p max_speed:=15` is what a user types: it arrives as an integer, and the node takes it as 15.0 (at start-up
+    it also reports a double); a run-time integer is taken the same way."""
+    name, at_start, at_run_time = INTEGER_FOR_DOUBLE[node]
+    client = ParamClient(rclpy_context, NODES[node][2])
+    try:
+        with start(node, node_env, tmp_path, **{name: at_start}) as proc:
+            client.wait_ready(proc)
+            value = client.get(name)
+            assert value == float(at_start) and isinstance(value, float), value
+            result = client.set(name, at_run_time)
+            assert result.successful, result.reason
+            assert client.get(name) == at_run_time
+            assert proc.proc.poll() is None
+            assert proc.stop(signal.SIGTERM) == 0, proc.log()
     finally:
         client.close()

@@ -97,7 +97,8 @@ def ros_api_markdown() -> str:
                 f"Params file: `config/params/{doc.node.removeprefix('mpc3_')}.yaml` (the same values as the "
                 "defaults). "
                 + (f"`use_sim_time` there: `{_yaml_value(doc.use_sim_time)}` ({doc.why_sim_time})."
-                   if doc.use_sim_time is not None else f"`use_sim_time` is not set ({doc.why_sim_time})."), "",
+                   if doc.use_sim_time is not None else f"`use_sim_time` is not set ({doc.why_sim_time}).")
+                + " A double also takes an integer, from `-p` or a params file (`:=45` is 45.0).", "",
                 "| parameter | type | default | allowed | unit | at run time | what |",
                 "| --- | --- | --- | --- | --- | --- | --- |"]
         for s in doc.specs:

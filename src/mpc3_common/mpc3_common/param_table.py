@@ -1,8 +1,8 @@
 """A node's parameter table: one ParamSpec per parameter (type from its default, range, choices, unit, whether it
 may change while running), the ParameterDescriptor declared for it, and the check of a value against it.
 
-Shared by the sim and monitor nodes, so every node words a refused value the same way ("... is not in [0, 360)
-deg"). Pure apart from the rcl_interfaces message types (no rclpy).
+Shared by the three nodes, so every node words a refused value the same way ("... is not in [0, 360) deg"). Pure
+apart from the rcl_interfaces message types; `declare` imports rclpy when it is called.
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ class ParamSpec:
         if self.type == ParameterType.PARAMETER_BOOL:
             return None if isinstance(value, bool) else f"{value!r} is not {self.allowed()}"
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            return f"{value!r} is not a number"
+            return f"{value!r} is not a number in {self.allowed()}"
         if self.type == ParameterType.PARAMETER_INTEGER and not isinstance(value, int):
             return f"{value!r} is not an integer in {self.allowed()}"
         v = float(value)
@@ -74,6 +74,9 @@ class ParamSpec:
     def descriptor(self) -> ParameterDescriptor:
         text = self.description if not self.choices else f"{self.description} Allowed: {', '.join(self.choices)}."
         d = ParameterDescriptor(name=self.name, type=self.type, description=text, read_only=False)
+        # a double also takes an integer: `-p orientation_deg:=45` (or `45` in a params file) arrives as one, and
+        # rclpy would refuse it on the type alone; check() still refuses what is not a number
+        d.dynamic_typing = self.type == ParameterType.PARAMETER_DOUBLE
         d.additional_constraints = (f"allowed: {self.allowed()}" if self.dynamic
                                     else "cannot change while the node runs")
         if self.low is not None and self.high is not None:
@@ -123,17 +126,27 @@ def first_line(exc: BaseException) -> str:
     return text.splitlines()[0]
 
 
+def declare(node: Any, spec: ParamSpec) -> object:
+    """Declare `spec` on the rclpy `node` (a value from `-p` / `--params-file` overrides the default) and return its
+    value; an integer given for a double is held, and reported, as that double. Raises ValueError naming the
+    parameter and its allowed range when rclpy refuses the value (wrong type, out of the descriptor's range)."""
+    try:
+        value = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
+    except Exception as exc:  # rclpy raises InvalidParameterTypeException / InvalidParameterValueException
+        raise ValueError(f"parameter {spec.name}: {first_line(exc)} (allowed: {spec.allowed()})") from None
+    if spec.type == ParameterType.PARAMETER_DOUBLE and isinstance(value, int) and not isinstance(value, bool):
+        from rclpy.parameter import Parameter
+
+        value = float(value)
+        result = node.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE, value)])[0]
+        if not result.successful:
+            raise ValueError(f"parameter {spec.name}: {result.reason} (allowed: {spec.allowed()})")
+    return value
+
+
 def declare_all(node: Any, specs: Iterable[ParamSpec]) -> dict[str, object]:
-    """Declare every parameter of the table on the rclpy `node` (values from `-p` / `--params-file` override the
-    defaults) and return name -> value. Raises ValueError naming the parameter and its allowed range when rclpy
-    refuses a value (wrong type, out of the descriptor's range)."""
-    values: dict[str, object] = {}
-    for spec in specs:
-        try:
-            values[spec.name] = node.declare_parameter(spec.name, spec.default, spec.descriptor()).value
-        except Exception as exc:  # rclpy raises InvalidParameterTypeException / InvalidParameterValueException
-            raise ValueError(f"parameter {spec.name}: {first_line(exc)} (allowed: {spec.allowed()})") from None
-    return values
+    """`declare` every parameter of the table on `node` and return name -> value."""
+    return {spec.name: declare(node, spec) for spec in specs}
 
 
 def declare_validated(node: Any, specs: Iterable[ParamSpec],

@@ -17,7 +17,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -27,7 +26,7 @@ from std_msgs.msg import Float64, Float64MultiArray, String
 from mpc3_common import interfaces as api
 from mpc3_common.cli import EXIT_BUG, EXIT_OK, EXIT_USAGE, INPUT_ERRORS, one_line, report_bug
 from mpc3_common.executors import make_executor
-from mpc3_common.param_table import refuse_change
+from mpc3_common.param_table import declare, refuse_change
 from mpc3_common.run_info import DifferentialRunInfo, RunInfoError, SimRunInfo
 
 from .drivetrains import TRACKS, Drivetrain, PredefinedDrivetrain, kim_schedule, make_drivetrain
@@ -49,13 +48,12 @@ class DifferentialNode(Node):
         self.values: dict[str, object] = {}
         for spec in SPECS:
             try:
-                value = self.declare_parameter(spec.name, spec.default, spec.descriptor()).value
-            except ParameterException as exc:
-                reason = str(exc).removesuffix(f": {spec.name}")
-                raise StartupError(f"parameter '{spec.name}': {reason}; allowed: {spec.allowed()}") from None
+                value = declare(self, spec)
+            except ValueError as exc:
+                raise StartupError(str(exc)) from None
             reason = check(spec.name, value)
             if reason:
-                raise StartupError(f"parameter '{spec.name}': {reason}")
+                raise StartupError(f"parameter {spec.name}: {reason}")
             self.values[spec.name] = value
         self.drivetrain = self._build_drivetrain()
         # predefined: no torque reply until the sim's network is known (_on_sim_run_info)
@@ -234,7 +232,7 @@ class DifferentialNode(Node):
             reason = refuse_change(SPEC, p.name, p.value, self.values[p.name])
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
-            new[p.name] = p.value
+            new[p.name] = SPEC[p.name].typed(p.value)
         self.values = new
         self._divider = int(new["state_publish_divider"])
         self._timeout = float(new["command_timeout"])
