@@ -35,7 +35,7 @@ mpc3_sim:
     marker_rate_hz: 10.0
     # Commanded track torques are clamped to +-this (N m). Allowed: [0, 1000] N m; changeable at run time.
     max_track_torque: 5.0
-    # What happens once the body has left the far end: hold (the body is held at the exit, the clock runs on at real time, the tracks are free and unpowered), pause (the clock stops, as ~/pause), continue (nothing: the robot rolls or falls on), shutdown (the node exits 0). Allowed: one of hold, pause, continue, shutdown; read-only at run time.
+    # What happens once the body has left the pipe (past the far end, or backing out past the near end): hold (the body is held at the exit, the clock runs on at real time, the tracks are free and unpowered), pause (the clock stops, as ~/pause), continue (nothing: the robot rolls or falls on), shutdown (the node exits 0). Allowed: one of hold, pause, continue, shutdown; read-only at run time.
     at_end: hold
     # Start paused; call ~/resume to run. Allowed: true or false; read-only at run time.
     start_paused: false

@@ -53,6 +53,7 @@ class Watcher:
         self.statuses: dict[str, str] = {}     # every node's status name -> its last message
         self.status_count = 0
         self.next_command = 0.0
+        self.command = W_IN               # rad/s, published at 10 Hz
         self.node.create_subscription(Clock, api.CLOCK, self._on_clock, 10)
         self.node.create_subscription(Odometry, "/" + api.ODOM, self._on_odom, 10)
         self.node.create_subscription(DiagnosticArray, "/" + api.DIAGNOSTICS, self._on_diag, 100)
@@ -76,7 +77,7 @@ class Watcher:
     def spin(self, timeout: float = 0.05) -> None:
         now = time.monotonic()
         if now >= self.next_command:
-            self.cmd.publish(self.Float64(data=W_IN))
+            self.cmd.publish(self.Float64(data=self.command))
             self.next_command = now + 0.1
         self.executor.spin_once(timeout_sec=timeout)
 
@@ -141,7 +142,7 @@ def test_hold_keeps_the_body_at_the_exit_while_the_clock_runs_and_the_bag_record
         assert moved < 1e-3, f"the held body moved {moved * 1e3:.2f} mm in 5 s"
         assert watcher.finished.count(True) == 1             # published once
         track = api.MONITOR_STATUS_PREFIX + "track_b"
-        watcher.wait(lambda: watcher.statuses.get(track) == "finished: the body has left the far end", 30.0,
+        watcher.wait(lambda: watcher.statuses.get(track) == "finished: the body has left the pipe", 30.0,
                      "the monitor to report the end, not a stall or a lost wall")
         assert s.stop(signal.SIGINT) == 0
         assert diff.stop(signal.SIGINT) == 0
@@ -150,6 +151,32 @@ def test_hold_keeps_the_body_at_the_exit_while_the_clock_runs_and_the_bag_record
         custom = dict(reader.storage.metadata.custom or {})
     assert float(custom[api.BAG_FINISHED_S]) > LENGTH
     assert float(custom[api.BAG_FINISHED_SIM_TIME]) > 0.0
+
+
+def test_driven_backwards_out_of_the_near_end_the_body_is_held_at_the_entry(node_env, tmp_path, short_pipe, watcher):
+    """Reversing out of the pipe is an end as well: the body is held at the entry, not left to fall on in the void,
+    and the bag says where the run ended."""
+    from rosbags.rosbag2 import Reader
+
+    watcher.command = -W_IN
+    bag = tmp_path / "bag"
+    monitor = NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS / "monitor.yaml"],
+                          parameters={"bag_path": str(bag), "scenario": "backing_out"})
+    with monitor, differential(node_env, tmp_path) as diff, sim(node_env, tmp_path, short_pipe, "hold") as s:
+        drive_out(watcher, monitor, diff, s)
+        watcher.wait(lambda: watcher.status.get("state") == "held at the exit", 30.0, "the sim to hold the body")
+        held_at = watcher.position
+        assert held_at[0] < 0.0, held_at                     # the body's centre is before the entry (s < 0)
+        watcher.sim_seconds_pass(2.0)
+        moved = max(abs(a - b) for a, b in zip(watcher.position, held_at, strict=True))
+        assert moved < 1e-3, f"the held body moved {moved * 1e3:.2f} mm in 2 s"
+        assert "left the near end" in s.log()
+        assert s.stop(signal.SIGINT) == 0
+        assert diff.stop(signal.SIGINT) == 0
+        assert monitor.stop(signal.SIGINT) == 0, monitor.log()
+    with Reader(bag) as reader:
+        custom = dict(reader.storage.metadata.custom or {})
+    assert float(custom[api.BAG_FINISHED_S]) < 0.0
 
 
 def test_pause_stops_the_clock_at_the_end(node_env, tmp_path, short_pipe, watcher):

@@ -435,7 +435,8 @@ def run_scenario(scenario: ScenarioConfig, bag: Path, log_dir: Path, env: dict[s
                 bar.set_postfix_str(f"t={t:6.2f} s section {section}", refresh=False)
                 bar.refresh()
             if scenario.stop.at_end and watcher.finished:
-                stop_reason = "robot left the far end"
+                stop_reason = ("robot left the far end" if s > 0.5 * network.length
+                               else "robot backed out of the near end")
                 break
             if t >= scenario.stop.max_sim_time:
                 stop_reason = f"sim-time limit {scenario.stop.max_sim_time} s"

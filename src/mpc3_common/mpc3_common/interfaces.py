@@ -127,7 +127,7 @@ RUN_INFO_K = "k"                              # input shaft / 2-OD ring gears (t
 RUN_INFO_J = "j"                              # output / 2-ID ring gear
 
 # ---- the bag's custom metadata that the monitor writes at the end of a run -------------------------------------
-BAG_FINISHED_SIM_TIME = "mpc3.finished_at_sim_time"   # s, when the body left the far end (FINISHED true)
+BAG_FINISHED_SIM_TIME = "mpc3.finished_at_sim_time"   # s, when the body left the pipe (FINISHED true)
 BAG_FINISHED_S = "mpc3.finished_at_s"                 # m, the body's arc length then
 BAG_WALL_FEATURES = "mpc3.wall_features"              # the network's wall features, "; "-separated labels, or "none"
 BAG_DRIVETRAIN = "mpc3.drivetrain"                    # the differential's run facts: drivetrain, gear ratios k and j
@@ -250,7 +250,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               (DIFFERENTIAL_NODE, MONITOR_NODE),
               f"data = [{', '.join(PROGRESS_LAYOUT.fields)}]: arc length (m), section index, measured orientation mu "
               "(rad), centre offset (m), sim time (s)."),
-    TopicSpec(FINISHED, "std_msgs/msg/Bool", LATCHED_QOS, SIM_NODE, (), "True once the body has left the far end."),
+    TopicSpec(FINISHED, "std_msgs/msg/Bool", LATCHED_QOS, SIM_NODE, (),
+              "True once the body has left the pipe: past the far end, or past the near end backing out."),
     TopicSpec(SIM_RUN_INFO, "std_msgs/msg/String", LATCHED_QOS, SIM_NODE, (DIFFERENTIAL_NODE, MONITOR_NODE),
               f"JSON: {RUN_INFO_NETWORK_CONFIG}, {RUN_INFO_NETWORK} (the file's contents), {RUN_INFO_ROBOT_CONFIG}, "
               f"{RUN_INFO_ORIENTATION_DEG}: the sim owns these facts of the run."),

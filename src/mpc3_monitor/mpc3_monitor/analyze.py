@@ -44,7 +44,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "the study's runs folder (<runs>/<id>/bag), the report goes to --out (default <runs>/report)")
     p.add_argument("--whole-bag", action="store_true",
                    help="analyse every sample; by default the analysis ends where the scenario runner stops a "
-                        "run: at the first sample past the far end, or at its stall verdict (the bag's scenario)")
+                        "run: at the first sample out of the pipe (either end), or at its stall verdict (the bag's "
+                        "scenario)")
     return p
 
 

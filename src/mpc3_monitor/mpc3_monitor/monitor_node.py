@@ -111,7 +111,7 @@ class MonitorNode(Node):
         self.contact = [ContactLossWatch(self.params.contact_min_force, self.params.contact_loss_debounce)
                         for _ in TRACKS]
         self.stall = StallWatch(self.params.stall_distance, self.params.stall_time)
-        self.finished = False           # /mpc3/finished: the body has left the far end
+        self.finished = False           # /mpc3/finished: the body has left the pipe
         self.finish_written_s = math.nan    # m, the s written into the bag as the finish (NaN: none yet)
         self.peers = PeerWatch(self.params.peer_timeout, time.monotonic())
         self.motor_command = 0.0
@@ -293,6 +293,10 @@ class MonitorNode(Node):
             return                                      # a reset run starts over: its end is still to come
         self._write_finish()
 
+    def _out_of_pipe(self, s: float) -> bool:
+        """The body's centre at arc length `s` is past either end of the network (False for NaN)."""
+        return s > self.network.length or s < 0.0
+
     def _write_finish(self) -> None:
         s = self.inputs.progress[0] if self.inputs.progress is not None else math.nan
         self.finish_written_s = s
@@ -323,9 +327,9 @@ class MonitorNode(Node):
         fields = api.PROGRESS_LAYOUT.read(values)
         s, section, mu = fields["s"], int(fields["section_index"]), fields["mu"]
         self.inputs.progress = (s, section, mu)
-        if not self.finished:       # past the far end the robot stops by design (the sim's at_end)
+        if not self.finished:       # out of the pipe the robot stops by design (the sim's at_end)
             self.stall.update(self._sim_now(), s, self.motor_command != 0.0)
-        elif self.network is not None and not self.finish_written_s > self.network.length and s > self.network.length:
+        elif self.network is not None and not self._out_of_pipe(self.finish_written_s) and self._out_of_pipe(s):
             # /mpc3/finished came in before the same step's progress sample (another topic, another writer): the
             # end is where that sample says
             self._write_finish()
@@ -395,7 +399,7 @@ class MonitorNode(Node):
             slip = math.nan if tm is None else float(tm.slip[i])
             level, message = track_level(state, slip, self.contact[i].lost, stalled)
             if self.finished:           # out of the pipe: no contact, no progress, and rightly so
-                level, message = OK, "finished: the body has left the far end"
+                level, message = OK, "finished: the body has left the pipe"
             values: dict[str, object] = {"slip_ratio": slip, "normal_force": float(self.inputs.fz[i]),
                                          "state": m.ContactState(state).name.lower() if state is not None else "",
                                          "theory_speed": float(self.latest_theory[i]),

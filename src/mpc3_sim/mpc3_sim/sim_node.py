@@ -335,7 +335,7 @@ class SimNode(Node):
                     pt.publish(twist)
                 progress = self.world.progress()
                 self.pub_progress.publish(self.msg_progress.build(progress, stamp))
-                if progress.finished and not self.finished:
+                if progress.out_of_pipe and not self.finished:
                     self._on_finished(progress)
             if marker_due:
                 self.pub_robot_markers.publish(
@@ -349,7 +349,8 @@ class SimNode(Node):
         at_end = self.params.at_end
         then = {"hold": "holding the body at the exit, the tracks free", "pause": "paused (~/resume goes on)",
                 "continue": "going on", "shutdown": "shutting down"}[at_end]
-        self.get_logger().info(f"finished: the body left the far end at t = {self._sim_time():.3f} s "
+        end = "far end" if progress.finished else "near end, backing out"
+        self.get_logger().info(f"finished: the body left the {end} at t = {self._sim_time():.3f} s "
                                f"(s = {progress.s:.4f} m); at_end {at_end}: {then}")
         if at_end == "hold":
             self.world.hold_body()

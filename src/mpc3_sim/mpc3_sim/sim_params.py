@@ -56,8 +56,9 @@ SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("max_track_torque", 5.0, "Commanded track torques are clamped to +-this (N m).", 0.0, 1000.0,
               dynamic=True, unit="N m"),
     ParamSpec("at_end", "hold",
-              "What happens once the body has left the far end: hold (the body is held at the exit, the clock runs "
-              "on at real time, the tracks are free and unpowered), pause (the clock stops, as ~/pause), "
+              "What happens once the body has left the pipe (past the far end, or backing out past the near end): "
+              "hold (the body is held at the exit, the clock runs on at real time, the tracks are free and "
+              "unpowered), pause (the clock stops, as ~/pause), "
               "continue (nothing: the robot rolls or falls on), shutdown (the node exits 0).", choices=AT_END),
     ParamSpec("start_paused", False, "Start paused; call ~/resume to run."),
 )

@@ -114,7 +114,13 @@ class Progress:
     section_index: int
     mu: float
     offset: float
-    finished: bool
+    finished: bool          # the body's centre is past the far end
+    backed_out: bool = False   # past the near end: the robot drove backwards out of the pipe
+
+    @property
+    def out_of_pipe(self) -> bool:
+        """The body has left the network at either end: the run is over."""
+        return self.finished or self.backed_out
 
 
 def quaternion_from_matrix(rot: np.ndarray) -> np.ndarray:
@@ -663,7 +669,7 @@ class SimWorld:
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         y = rot[:, 1]
         mu = math.atan2(float(y @ f.binormal), float(y @ f.normal)) % (2.0 * math.pi)
-        pr = Progress(s, section, mu, dist, s > self.network.length)
+        pr = Progress(s, section, mu, dist, s > self.network.length, s < 0.0)
         self._cache["progress"] = (self.step_count, pr)
         return pr
 

@@ -95,7 +95,7 @@ class SimSettings(StrictModel):
 
 
 class StopConditions(StrictModel):
-    at_end: bool = True               # stop when the robot's body has left the far end of the network
+    at_end: bool = True               # stop when the robot's body has left the network (either end)
     max_sim_time: Positive = 120.0    # s of sim time
     stall_time: Positive = 5.0        # s of sim time without `stall_distance` of progress -> stalled
     stall_distance: Length = 0.005    # m

@@ -40,7 +40,7 @@ class AnalysisOptions:
     smoothing: float = 0.5  # s, centred moving average of the track-mean speed used as v (and of the spread's)
     figures: bool = True
     progress: bool = False
-    # end the analysis where the scenario runner stops a run: at the first sample past the far end, or at its stall
+    # end the analysis where the scenario runner stops a run: at the first sample out of the pipe, or at its stall
     # verdict (the bag's scenario, StallWatch). The nodes run on until they are stopped, for as long as the wall
     # clock takes, so that tail would not repeat.
     end_at_stop: bool = True
@@ -224,9 +224,9 @@ def run_parameters(data: BagData, options: AnalysisOptions) -> tuple[RunParamete
 
 
 def _until_stop(data: BagData, network: Any, scenario: Any | None, warnings: list[str]) -> BagData:
-    """The samples up to where the scenario runner stops the run: the first one past the far end (s > length, the
-    sim's /mpc3/finished), or its stall verdict (stall_verdict), whichever comes first."""
-    past = np.nonzero(data.s > network.length)[0]
+    """The samples up to where the scenario runner stops the run: the first one out of the pipe (s > length, or
+    s < 0 backing out: the sim's /mpc3/finished), or its stall verdict (stall_verdict), whichever comes first."""
+    past = np.nonzero((data.s > network.length) | (data.s < 0.0))[0]
     end = float(data.t[past[0]]) if past.size else math.inf
     verdict = stall_verdict(data.t, data.s, scenario) if scenario is not None else None
     if verdict is not None and verdict[0] < end:
@@ -365,8 +365,8 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
                     if params.rigid_row is not None else theory)
 
     rates = mt.contact_rates(data.sliding[..., 0], data.sliding[..., 1], data.force[..., 0], data.force[..., 1])
-    # Once the body centre has left the far end the tracks spin in the open air: not slip in the pipe.
-    in_pipe = (s <= network.length)[:, None]
+    # Once the body centre has left the pipe the tracks spin in the open air: not slip in the pipe.
+    in_pipe = ((s >= 0.0) & (s <= network.length))[:, None]
     rates = {name: np.where(in_pipe, rate, 0.0) for name, rate in rates.items()}
     work = mt.integrate_by_section(t, section, rates)
     state = tracks.state
