@@ -179,9 +179,11 @@ def _messages(ts: Any, run: SyntheticRun, k: int, progress_stamp: bool = True) -
 
 def write_bag(path: str | Path, run: SyntheticRun, custom_data: Mapping[str, str] | None = None,
               storage: str = "mcap", omit_topics: Iterable[str] = (), log_time_offset: float = 0.0,
-              progress_stamp: bool = True, progress_log_delay: float = 0.0) -> Path:
-    """Write `run` as a rosbag2 bag at `path` (a new directory). Log times = stamps + `log_time_offset` s, and
-    `progress_log_delay` s more for /mpc3/progress (a recorder that received it late)."""
+              progress_stamp: bool = True, progress_log_delay: float = 0.0,
+              log_times: np.ndarray | None = None) -> Path:
+    """Write `run` as a rosbag2 bag at `path` (a new directory). Log times = `log_times` (s, one per sample) or
+    the stamps, + `log_time_offset` s, and `progress_log_delay` s more for /mpc3/progress (a recorder that received
+    it late)."""
     ts = get_typestore(Stores.ROS2_JAZZY)
     path = Path(path)
     omit = set(omit_topics)
@@ -191,7 +193,7 @@ def write_bag(path: str | Path, run: SyntheticRun, custom_data: Mapping[str, str
             writer.set_custom_data(key, value)
         conns: dict[str, Any] = {}
         for k in range(len(run)):
-            log_ns = round((float(run.t[k]) + log_time_offset) * 1e9)
+            log_ns = round((float(run.t[k] if log_times is None else log_times[k]) + log_time_offset) * 1e9)
             for topic, msg in _messages(ts, run, k, progress_stamp).items():
                 if topic in omit:
                     continue

@@ -184,6 +184,44 @@ def test_a_finished_run_is_analysed_up_to_the_first_sample_past_the_far_end(tmp_
     assert len(analyze_bag(bag, AnalysisOptions(end_at_stop=False)).t) == len(s)
 
 
+def test_runs_are_told_apart_where_the_stamps_go_back():
+    from mpc3_monitor.analysis.bag_reader import run_spans
+
+    stamps = [0.0, 0.1, 0.2, 0.3, 0.0, 0.1, 0.2]
+    logs = [1.0, 1.1, 1.2, 1.3, 1.5, 1.6, 1.7]
+    first, second = run_spans(stamps, logs)
+    assert (first.start, first.end, first.info_until) == (-math.inf, 1.5, 1.3)
+    assert (second.start, second.end, second.info_after, second.info_until) == (1.5, math.inf, 1.3, math.inf)
+    assert len(run_spans([0.0, 0.2, 0.1, 0.3], [0.0, 0.1, 0.2, 0.3])) == 1    # one step out of order is no new run
+
+
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_a_bag_of_two_runs_is_analysed_run_by_run(tmp_path, paper, network_path, storage):
+    """The sim reset (or started again) while the monitor recorded: the stamps start over at 0, the log times go on.
+    The last run is analysed by default, with a warning; `--run` picks the other; there is no third."""
+    from dataclasses import replace
+
+    fast = bf.constant_speed_run(paper, 0.0, V, rate_hz=RATE)
+    slow = bf.constant_speed_run(paper, 0.0, 0.8 * V, rate_hz=RATE)
+    k = np.arange(len(fast) // 2)                        # the first run stopped half way
+    both = fast.subset(k)
+    both = replace(both, **{name: np.concatenate([getattr(both, name), getattr(slow, name)])
+                            for name in ("t", "s", "mu", "section", "centre_distance", "omega", "ground_speed",
+                                         "sliding", "force", "compression", "position", "velocity",
+                                         "motor_speed")})
+    logs = np.concatenate([fast.t[k], fast.t[k][-1] + 1.0 + slow.t])
+    bag = bf.write_bag(tmp_path / "bag", both, bf.run_custom_data(network_path, 0), storage=storage, log_times=logs)
+    last = analyze_bag(bag)
+    assert (last.data.run_count, last.data.run_number) == (2, 2) and len(last.t) == len(slow)
+    assert "the bag holds 2 runs" in last.warnings[0]
+    assert last.params.speed is None and float(np.median(last.speed_ref)) == pytest.approx(0.8 * V, rel=1e-3)
+    first = analyze_bag(bag, AnalysisOptions(run=1))
+    assert first.data.run_number == 1 and len(first.t) == len(k)
+    assert float(np.median(first.speed_ref)) == pytest.approx(V, rel=1e-3)
+    with pytest.raises(analyze.AnalysisError, match="no run 3: the bag holds 2 runs"):
+        analyze_bag(bag, AnalysisOptions(run=3))
+
+
 def test_sqlite3_bag_with_wall_clock_log_times(tmp_path, paper, network_path):
     # log times far from sim time (a recorder stamping wall time): /mpc3/progress is mapped through the stamps
     bag = _bag(tmp_path, paper, network_path, 30, storage="sqlite3", log_time_offset=1.7e9 + 0.013,

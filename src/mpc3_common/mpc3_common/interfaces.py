@@ -251,7 +251,8 @@ TOPICS: tuple[TopicSpec, ...] = (
               f"data = [{', '.join(PROGRESS_LAYOUT.fields)}]: arc length (m), section index, measured orientation mu "
               "(rad), centre offset (m), sim time (s)."),
     TopicSpec(FINISHED, "std_msgs/msg/Bool", LATCHED_QOS, SIM_NODE, (),
-              "True once the body has left the pipe: past the far end, or past the near end backing out."),
+              "False from the start (and after a reset), true once the body has left the pipe: past the far end, "
+              "or past the near end backing out."),
     TopicSpec(SIM_RUN_INFO, "std_msgs/msg/String", LATCHED_QOS, SIM_NODE, (DIFFERENTIAL_NODE, MONITOR_NODE),
               f"JSON: {RUN_INFO_NETWORK_CONFIG}, {RUN_INFO_NETWORK} (the file's contents), {RUN_INFO_ROBOT_CONFIG}, "
               f"{RUN_INFO_ORIENTATION_DEG}: the sim owns these facts of the run."),
@@ -270,6 +271,18 @@ TOPICS: tuple[TopicSpec, ...] = (
               f"Health: `{SIM_STATUS}`, `{DIFFERENTIAL_STATUS}`, `{MONITOR_STATUS_PREFIX}track_a..c / differential / "
               "sim / recorder`."),
 )
+
+
+def published_by(*nodes: str) -> tuple[tuple[str, str, QosSpec], ...]:
+    """(topic, type, QoS) of every topic one of `nodes` publishes, a per-track name (track_X) once per track."""
+    out = []
+    for spec in TOPICS:
+        if spec.publisher in nodes:
+            names = [spec.name.replace("track_X", t) for t in TRACK_NAMES] if "track_X" in spec.name else [spec.name]
+            out += [(name, spec.type, spec.qos) for name in names]
+    return tuple(out)
+
+
 SERVICES: tuple[tuple[str, str, str], ...] = (
     (RESET_SERVICE, "std_srvs/srv/Trigger", "Put the robot back at the start, sim time on."),
     (PAUSE_SERVICE, "std_srvs/srv/Trigger", "Stop stepping (the clock stops)."),

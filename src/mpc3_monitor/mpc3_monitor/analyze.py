@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from mpc3_common.cli import EXIT_OK, ArgumentParser, UsageError, cli_main
-from mpc3_common.cli_types import finite_float, non_negative_float, positive_float
+from mpc3_common.cli_types import finite_float, non_negative_float, positive_float, positive_int
 
 from .analysis.bag_reader import AnalysisError
 from .analysis.pipeline import AnalysisOptions
@@ -42,6 +42,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="normal force below which a track has no contact (default 1 N)")
     p.add_argument("--study", metavar="FILE", help="rebuild a design study's report from its bags alone: BAG is then "
                    "the study's runs folder (<runs>/<id>/bag), the report goes to --out (default <runs>/report)")
+    p.add_argument("--run", type=positive_int, metavar="N",
+                   help="a bag holding several runs (the sim reset, or started again while the monitor recorded): "
+                        "analyse run N, counted from 1 (default: the last)")
     p.add_argument("--whole-bag", action="store_true",
                    help="analyse every sample; by default the analysis ends where the scenario runner stops a "
                         "run: at the first sample out of the pipe (either end), or at its stall verdict (the bag's "
@@ -63,7 +66,7 @@ def main(args: Sequence[str] | None = None) -> int:
         robot=parsed.robot, speed=parsed.speed, settle_margin=parsed.settle_margin,
         slip_threshold=parsed.slip_threshold, min_normal_force=parsed.min_normal_force,
         figures=not parsed.no_figures, progress=not parsed.quiet and sys.stderr.isatty(),
-        end_at_stop=not parsed.whole_bag)
+        end_at_stop=not parsed.whole_bag, run=parsed.run)
     report = analyze_bags(parsed.bags, parsed.out, options)
     if not parsed.quiet:
         print_report(report)

@@ -46,7 +46,7 @@ from . import cdr_fields as cdr
 from . import metrics as m
 from .health import ERROR, OK, STALE, ContactLossWatch, PeerWatch, StallWatch, track_level
 from .monitor_params import SPEC_BY_NAME, SPECS, MonitorParams, validate
-from .recorder import BagRecorder, RecorderError, default_bag_path, environment_custom_data, package_version
+from .recorder import BagRecorder, LogClock, RecorderError, default_bag_path, environment_custom_data, package_version
 from .topic_discovery import is_hidden, message_class, subscription_qos, to_rosbags_qos
 
 TRACKS = api.TRACK_NAMES
@@ -124,6 +124,7 @@ class MonitorNode(Node):
         self.subscriptions_: dict[str, Any] = {}
         self.skipped_topics: dict[str, str] = {}
         self.recorder = self._open_recorder() if self.params.record else None
+        self.log_clock = LogClock()     # log times that never go back, over resets and restarted sims
 
         self.pub_tracks = self.create_publisher(Float64MultiArray, api.MONITOR_TRACKS, PUB_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, api.DIAGNOSTICS, PUB_QOS)
@@ -153,6 +154,7 @@ class MonitorNode(Node):
         ]
         if self.recorder is not None:
             self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
+        self._subscribe_suite()
         self._discover()
         self.get_logger().info(
             f"monitoring; network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}; "
@@ -218,6 +220,17 @@ class MonitorNode(Node):
                 continue  # subscribers only: wait for a publisher to learn its QoS
             self._subscribe(topic, types[0], [i.qos_profile for i in infos])
 
+    def _subscribe_suite(self) -> None:
+        """The sim's and the differential's topics, subscribed at once with the QoS of their contract rather than
+        at the first look for new topics after they appear: a sim started after the monitor steps as soon as the
+        differential answers (having waited for its publishers to match the subscriptions it sees), and what it
+        published before a later subscription would be lost."""
+        for name, type_name, qos in api.published_by(api.SIM_NODE, api.DIFFERENTIAL_NODE):
+            topic = self.resolve_topic_name(name)
+            if not topic.startswith(self.own_prefix) or (self.recorder is None and topic not in self.handlers):
+                continue
+            self._subscribe(topic, type_name, [qos.profile()])
+
     def _subscribe(self, topic: str, type_name: str, offered: list[QoSProfile]) -> None:
         try:
             cls = message_class(type_name)
@@ -234,7 +247,7 @@ class MonitorNode(Node):
     def _on_raw(self, topic: str, handler: Callable[[bytes], None] | None, data: bytes) -> None:
         if self.recorder is not None and self.recorder.is_open:
             try:
-                self.recorder.write(topic, self.get_clock().now().nanoseconds, data)
+                self.recorder.write(topic, self.log_clock(self.get_clock().now().nanoseconds), data)
             except Exception as exc:  # a full disk must not kill the metrics
                 self.recorder_error = first_line(exc)
                 self.log.warn("write", f"bag write failed: {self.recorder_error}")

@@ -100,6 +100,31 @@ def write_json_atomically(path: Path, data: Mapping) -> None:
     _fsync_dir(path.parent)
 
 
+class LogClock:
+    """Log times for a bag recorded on sim time: the clock's time, shifted so that they only ever increase.
+
+    A sim reset, or a sim started again while the monitor records, sends /clock back to 0; logged as it is, the
+    second run's messages would interleave with the first's in any reader (readers order a bag by log time).
+    Shifted, the runs follow each other in the bag as they were recorded, and each message keeps its own stamp.
+    Each log time is at least 1 ns after the one before it, so the order of the messages is the order received.
+    """
+
+    def __init__(self) -> None:
+        self.offset_ns = 0      # added to the clock since it last went back
+        self.last_clock_ns: int | None = None
+        self.last_ns: int | None = None
+
+    def __call__(self, clock_ns: int) -> int:
+        if self.last_clock_ns is not None and self.last_ns is not None and clock_ns < self.last_clock_ns:
+            self.offset_ns = self.last_ns - clock_ns        # the clock went back: carry on from the last log time
+        self.last_clock_ns = clock_ns
+        log = clock_ns + self.offset_ns
+        if self.last_ns is not None and log <= self.last_ns:
+            log = self.last_ns + 1
+        self.last_ns = log
+        return log
+
+
 class BagRecorder:
     """One rosbag2 being written. add_topic() once per topic, then write() raw serialized messages."""
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from datetime import datetime
 
 import pytest
@@ -166,3 +167,15 @@ def test_unknown_type_and_unknown_topic_are_refused(tmp_path):
     with pytest.raises(RecorderError):
         rec.write("/not_added", 0, b"\x00\x01\x00\x00")
     rec.close()
+
+
+def test_log_times_only_increase_over_a_clock_that_goes_back():
+    """A sim reset or restarted sends the clock back to 0: the log times carry on after the last one, so that the
+    second run follows the first in the bag; messages at the same clock time keep the order received."""
+    from mpc3_monitor.recorder import LogClock
+
+    clock = LogClock()
+    logs = [clock(t) for t in (0, 10, 10, 20, 5, 5, 15, 30)]
+    assert logs[:4] == [0, 10, 11, 20]
+    assert logs[4:] == [21, 22, 30, 45]      # back to 5: carried on from 20, then the clock's own steps
+    assert all(b > a for a, b in itertools.pairwise(logs))

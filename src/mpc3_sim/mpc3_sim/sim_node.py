@@ -58,6 +58,10 @@ IDLE_SPIN = 0.05           # s wall, executor wait while holding or paused
 # sim sees the differential's torque writer before that writer has matched the sim's reader, and a reply
 # written into that gap is lost (volatile). The differential answers a repeated stamp with dt = 0.
 FIRST_REPLY_RESEND = 0.05
+# s wall: before the first step the sim waits until its state publishers have matched every subscription the graph
+# shows (a recorder that subscribed a moment ago would otherwise miss the start), but no longer than this: a
+# subscription whose QoS cannot match (a latched echo of a volatile topic) never does
+MATCH_WAIT = 2.0
 CENTRELINE_STEP = 0.01     # m between centreline marker points
 
 
@@ -130,7 +134,9 @@ class SimNode(Node):
         self.achieved_factor = 0.0
         self.state_tick = Decimator(self.params.state_publish_rate_hz, self.params.physics_rate_hz)
         self.marker_tick = Decimator(self.params.marker_rate_hz, self.params.physics_rate_hz)
-        self.limits = {k: RateLimiter(WARN_PERIOD) for k in ("timeout", "refused", "names", "clamp", "stale")}
+        self.limits = {k: RateLimiter(WARN_PERIOD)
+                       for k in ("timeout", "refused", "names", "clamp", "stale", "match")}
+        self.match_wait_since: float | None = None
         self.next_diagnostics = time.monotonic()
         self.wait_started = 0.0
 
@@ -168,6 +174,8 @@ class SimNode(Node):
         self.pub_run_info = self._publisher(String, api.SIM_RUN_INFO, LATCHED_QOS)
         self.pub_pipe = self._publisher(MarkerArray, api.PIPE_MARKERS, LATCHED_QOS)
         self.pub_robot_markers = self._publisher(MarkerArray, api.ROBOT_MARKERS, STREAM_QOS)
+        self.state_publishers = (self.pub_clock, self.pub_joints, self.pub_odom, *self.pub_wrench, *self.pub_twist,
+                                 self.pub_progress, self.pub_robot_markers)
         self.pub_diag = self._publisher(sm.DiagnosticArray, api.DIAGNOSTICS, api.DIAGNOSTICS_QOS.profile())
         self.sub_torque = self.create_subscription(sm.JointState, api.TRACK_TORQUE_COMMAND,
                                                    self._on_torque, STREAM_QOS)
@@ -187,6 +195,7 @@ class SimNode(Node):
 
         self.pub_description.publish(String(data=self.world.urdf))
         self.pub_run_info.publish(String(data=self.run_info.to_json()))
+        self.pub_finished.publish(Bool(data=False))      # latched: a monitor that saw an earlier sim finish hears it
         vertices, triangles = self.world.pipe_mesh()
         centreline = self.network.positions(self.network.sample(CENTRELINE_STEP))
         self.pub_pipe.publish(pipe_markers(vertices, triangles, centreline))
@@ -423,8 +432,22 @@ class SimNode(Node):
             if self.epoch != epoch or self.paused or self.stop_requested or not self.context.ok():
                 return
 
+    def _unmatched_state_topics(self) -> list[str]:
+        """The state topics with a subscription in the graph that their publisher has not matched yet."""
+        return [pub.topic_name for pub in self.state_publishers
+                if pub.get_subscription_count() < self.count_subscribers(pub.topic_name)]
+
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
+            pending = self._unmatched_state_topics()
+            if pending:
+                now = time.monotonic()
+                self.match_wait_since = self.match_wait_since or now
+                if now - self.match_wait_since < MATCH_WAIT:
+                    return False
+                self._warn("match", f"stepping although {', '.join(pending)} did not match every subscription "
+                                    f"in the graph within {MATCH_WAIT:g} s (a subscriber with a QoS that cannot "
+                                    "match?)")
             self.armed = True
             self.first_reply_pending = True
             self.stepping.start()

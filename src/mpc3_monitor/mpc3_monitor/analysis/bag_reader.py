@@ -4,10 +4,16 @@ No ROS graph: rosbags deserialises the CDR itself (typestore ROS 2 Jazzy). Every
 stamps of /joint_states (the sim's control steps). Stamped topics use header.stamp; /mpc3/progress has no
 header and carries the sim time as its fifth element (data[4], "stamp"). Bags from before that element map the
 progress messages' log times to sim time through the (log time, stamp) pairs of /joint_states.
+
+A bag can hold several runs: the sim's clock goes back to 0 when it is reset (~/reset) or when a sim is started
+again while the monitor records on. A run starts at each /joint_states whose stamp is earlier than the one before
+it (in the order the recorder received them); `read_bag` reads one run (by default the last), each topic's
+messages by their log times within that run's span, and the sim's /mpc3/sim/run_info that run started with.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
@@ -66,6 +72,8 @@ class BagData:
     motor_speed: np.ndarray | None = None  # rad/s, input shaft
     motor_torque: np.ndarray | None = None  # N m
     message_counts: dict[str, int] = field(default_factory=dict)
+    run_count: int = 1                       # runs in the bag (the sim's clock went back run_count - 1 times)
+    run_number: int = 1                      # which of them this is, 1-based
     sim_run_info: SimRunInfo | None = None   # what the sim said it ran (network, robot, orientation)
     drivetrain: str | None = None            # what the differential said it ran
 
@@ -125,18 +133,60 @@ def _previous(t_src: np.ndarray, values: np.ndarray, t: np.ndarray) -> np.ndarra
 
 
 class _Series:
-    """Rows of one topic as they are read: a time and a tuple of floats per message."""
+    """Rows of one topic as they are read: a time, a tuple of floats and the log time per message."""
 
     def __init__(self) -> None:
         self.times: list[float] = []
         self.rows: list[list[float]] = []
+        self.logs: list[float] = []
 
-    def add(self, t: float, row: list[float]) -> None:
+    def add(self, t: float, row: list[float], log: float) -> None:
         self.times.append(t)
         self.rows.append(row)
+        self.logs.append(log)
+
+    def within(self, start: float, end: float) -> _Series:
+        """The messages logged at start <= log < end."""
+        out = _Series()
+        for t, row, log in zip(self.times, self.rows, self.logs, strict=True):
+            if start <= log < end:
+                out.add(t, row, log)
+        return out
 
     def arrays(self, width: int) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.times, dtype=float), np.asarray(self.rows, dtype=float).reshape(-1, width)
+
+
+# s: a /joint_states stamp this much earlier than the one before it starts a new run. The monitor logs every message
+# after the one before it (recorder.LogClock), but a bag recorded before it did may hold messages of one step
+# logged at the same time, in any order; a reset within the first RUN_STEP_BACK s of a run is not told apart.
+RUN_STEP_BACK = 0.25
+
+
+@dataclass(frozen=True)
+class RunSpan:
+    """One run of a bag in log time (s): its topics' messages are logged in [start, end); the sim's run_info of it
+    is the last one logged in (info_after, info_until]."""
+
+    start: float
+    end: float
+    info_after: float
+    info_until: float
+
+
+def run_spans(stamps: list[float], logs: list[float]) -> list[RunSpan]:
+    """The runs of a bag from its /joint_states stamps and log times, in log-time order: a new run begins where a
+    stamp is more than RUN_STEP_BACK earlier than the one before it. A run's run_info comes after the previous run's
+    last state (a sim started again announces itself before it steps)."""
+    starts = [0] + [i for i in range(1, len(stamps)) if stamps[i] < stamps[i - 1] - RUN_STEP_BACK]
+    spans = []
+    for k, first in enumerate(starts):
+        last = (starts[k + 1] if k + 1 < len(starts) else len(stamps)) - 1
+        spans.append(RunSpan(start=-math.inf if k == 0 else logs[first],
+                             end=logs[starts[k + 1]] if k + 1 < len(starts) else math.inf,
+                             info_after=-math.inf if k == 0 else logs[first - 1],
+                             info_until=logs[last] if k + 1 < len(starts) else math.inf))
+    return spans
 
 
 def _joint_row(msg: Any, names: tuple[str, ...], attr: str) -> list[float]:
@@ -145,8 +195,9 @@ def _joint_row(msg: Any, names: tuple[str, ...], attr: str) -> list[float]:
     return [float(values[index[n]]) if n in index and index[n] < len(values) else float("nan") for n in names]
 
 
-def read_bag(path: str | Path, progress: bool = False) -> BagData:
-    """Read the topics of REQUIRED_TOPICS (and OPTIONAL_TOPICS if present) into a BagData; BagError if unusable."""
+def read_bag(path: str | Path, progress: bool = False, run: int | None = None) -> BagData:
+    """Read the topics of REQUIRED_TOPICS (and OPTIONAL_TOPICS if present) of one run (`run`, 1-based; default
+    the last) into a BagData; BagError if unusable or if there is no such run."""
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
     from rosbags.typesys import Stores, get_typestore
@@ -164,7 +215,7 @@ def read_bag(path: str | Path, progress: bool = False) -> BagData:
     except Exception as exc:  # the storage plugins raise their own errors (sqlite3, mcap) on foreign files
         raise BagError(f"{path}: not a readable rosbag2 bag ({type(exc).__name__}: {_one_line(exc)})") from None
     try:
-        return _read_open(reader, path, progress, get_typestore(Stores.ROS2_JAZZY))
+        return _read_open(reader, path, progress, get_typestore(Stores.ROS2_JAZZY), run)
     finally:
         reader.close()
 
@@ -173,7 +224,7 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagData:
+def _read_open(reader: Any, path: Path, progress: bool, typestore: Any, run: int | None) -> BagData:
     custom = _custom_data(reader, path)
     if reader.message_count == 0:
         raise BagError(f"{path}: empty bag (no messages)")
@@ -190,48 +241,45 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
     wanted = set(REQUIRED_TOPICS) | {t for t in OPTIONAL_TOPICS if counts.get(t, 0) > 0}
     connections = [c for c in reader.connections if canonical(c.topic) in wanted]
     series = {topic: _Series() for topic in wanted}
-    js_log: list[float] = []
-    progress_log: list[float] = []
     track_index = {topic: i for i, topic in enumerate(CONTACT)} | {t: i for i, t in enumerate(CONTACT_VELOCITY)}
     handlers: dict[str, Callable[[Any, float], None]] = {}
 
     def joint_states(msg: Any, log: float) -> None:
-        js_log.append(log)
         series[JOINT_STATES].add(_stamp(msg), _joint_row(msg, TRACK_NAMES, "velocity")
                                  + _joint_row(msg, TRACK_NAMES, "effort")
                                  + _joint_row(msg, MODULE_SLIDE_JOINTS, "position")
-                                 + _joint_row(msg, MODULE_TILT_JOINTS, "position"))
+                                 + _joint_row(msg, MODULE_TILT_JOINTS, "position"), log)
 
     def progress_msg(msg: Any, log: float) -> None:
         data = [float(x) for x in msg.data[:5]] + [float("nan")] * max(0, 5 - len(msg.data))
-        progress_log.append(log)
-        series[PROGRESS].add(log, data)
+        series[PROGRESS].add(log, data, log)
 
     def contact(topic: str) -> Callable[[Any, float], None]:
         def handle(msg: Any, log: float) -> None:
             f = msg.wrench.force
-            series[topic].add(_stamp(msg), [f.x, f.y, f.z])
+            series[topic].add(_stamp(msg), [f.x, f.y, f.z], log)
         return handle
 
     def contact_velocity(topic: str) -> Callable[[Any, float], None]:
         def handle(msg: Any, log: float) -> None:
             lin, ang = msg.twist.linear, msg.twist.angular
-            series[topic].add(_stamp(msg), [lin.x, lin.y, ang.x])
+            series[topic].add(_stamp(msg), [lin.x, lin.y, ang.x], log)
         return handle
 
     def odom(msg: Any, log: float) -> None:
         p, v = msg.pose.pose.position, msg.twist.twist.linear
-        series[ODOM].add(_stamp(msg), [p.x, p.y, p.z, v.x, v.y, v.z])
+        series[ODOM].add(_stamp(msg), [p.x, p.y, p.z, v.x, v.y, v.z], log)
 
     def motor(msg: Any, log: float) -> None:
         series[MOTOR_STATE].add(_stamp(msg), [float(msg.velocity[0]) if len(msg.velocity) else float("nan"),
-                                              float(msg.effort[0]) if len(msg.effort) else float("nan")])
+                                              float(msg.effort[0]) if len(msg.effort) else float("nan")], log)
 
     run_info: dict[str, Any] = {}
+    sim_infos: list[tuple[float, SimRunInfo]] = []   # (log time, info): a sim started again announces itself anew
 
     def sim_info(msg: Any, log: float) -> None:
         try:
-            run_info["sim"] = SimRunInfo.from_json(msg.data)
+            sim_infos.append((log, SimRunInfo.from_json(msg.data)))
         except RunInfoError as exc:
             raise BagError(f"{path}: {exc}") from None
 
@@ -266,8 +314,20 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any) -> BagDa
         raise BagError(f"{path}: cannot read the messages ({type(exc).__name__}: {_one_line(exc)})") from None
     finally:
         bar.close()
-    return replace(_assemble(path, custom, series, np.asarray(js_log), counts, track_index),
-                   sim_run_info=run_info.get("sim"), drivetrain=run_info.get("drivetrain"))
+    js = series[JOINT_STATES]
+    spans = run_spans(js.times, js.logs)
+    number = len(spans) if run is None else run
+    if not 1 <= number <= len(spans):
+        raise BagError(f"{path}: there is no run {number}: the bag holds {len(spans)} "
+                       f"run{'s' if len(spans) > 1 else ''} (the sim's clock went back {len(spans) - 1} times)")
+    span = spans[number - 1]
+    picked = {topic: s.within(span.start, span.end) for topic, s in series.items()}
+    infos = [info for log, info in sim_infos if span.info_after < log <= span.info_until]
+    earlier = [info for log, info in sim_infos if log <= span.info_after]
+    sim = infos[-1] if infos else (earlier[-1] if earlier else None)   # a reset sim does not announce itself again
+    data = _assemble(path, custom, picked, np.asarray(picked[JOINT_STATES].logs), counts, track_index)
+    return replace(data, sim_run_info=sim, drivetrain=run_info.get("drivetrain"), run_count=len(spans),
+                   run_number=number)
 
 
 def _assemble(path: Path, custom: dict[str, str], series: dict[str, _Series], js_log: np.ndarray,

@@ -44,6 +44,7 @@ class AnalysisOptions:
     # verdict (the bag's scenario, StallWatch). The nodes run on until they are stopped, for as long as the wall
     # clock takes, so that tail would not repeat.
     end_at_stop: bool = True
+    run: int | None = None  # which run of a bag holding several (1-based; the sim's clock went back), None: the last
 
 
 @dataclass(frozen=True)
@@ -333,6 +334,9 @@ def _crossings(network: Any, params: RunParameters, t: np.ndarray, s: np.ndarray
 def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) -> BagResult:
     """Every metric and statistic of one read bag."""
     params, warnings = run_parameters(data, options)
+    if data.run_count > 1:
+        warnings.insert(0, f"the bag holds {data.run_count} runs (the sim's clock went back: a reset, or a sim started "
+                           f"again while the monitor recorded): this is run {data.run_number}; --run N picks another")
     network = params.network
     if options.end_at_stop and len(data) and np.all(np.isfinite(data.s)):
         data = _until_stop(data, network, params.scenario_config, warnings)
@@ -394,4 +398,4 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
 
 def analyze_bag(path: str | Path, options: AnalysisOptions = AnalysisOptions()) -> BagResult:
     """Read and analyse one bag (no files written)."""
-    return analyze_data(read_bag(path, progress=options.progress), options)
+    return analyze_data(read_bag(path, progress=options.progress, run=options.run), options)

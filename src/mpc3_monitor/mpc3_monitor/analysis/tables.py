@@ -106,6 +106,16 @@ def section_rows(result: BagResult) -> list[dict[str, Any]]:
     return rows
 
 
+
+def circular_mean_deg(angles: np.ndarray) -> float:
+    """deg in [0, 360): the mean direction of `angles` (rad, NaN ignored; the reader unwraps them, so a plain mean
+    of a run at mu = 0 can read 360.1); NaN without a finite angle."""
+    a = np.asarray(angles, dtype=float)
+    a = a[np.isfinite(a)]
+    if a.size == 0:
+        return math.nan
+    return math.degrees(float(np.angle(np.exp(1j * a).mean()))) % 360.0
+
 def summary_row(result: BagResult) -> dict[str, Any]:
     tr = result.traversal
     totals = result.work.totals()
@@ -115,7 +125,7 @@ def summary_row(result: BagResult) -> dict[str, Any]:
     return {
         "bag": result.name, "scenario": result.params.scenario, "drivetrain": result.params.drivetrain,
         "network": result.params.network_path.name, "mu_deg": mu_degrees(result),
-        "mu_measured_mean_deg": math.degrees(float(np.nanmean(result.data.mu))),
+        "mu_measured_mean_deg": circular_mean_deg(result.data.mu),
         "nominal_speed_mps": tr.nominal_speed, "path_length_m": tr.path_length, "expected_time_s": tr.expected_time,
         "measured_time_s": tr.measured_time if tr.measured_time is not None else float("nan"),
         "time_error_pct": time_error, "final_s_m": tr.final_s, "completed": tr.completed,
