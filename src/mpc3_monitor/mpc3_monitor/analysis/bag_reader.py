@@ -6,8 +6,8 @@ header and carries the sim time as its fifth element (data[4], "stamp"). Bags fr
 progress messages' log times to sim time through the (log time, stamp) pairs of /joint_states.
 
 A bag can hold several runs: the sim's clock goes back to 0 when it is reset (~/reset) or when a sim is started
-again while the monitor records on. A run starts at each /joint_states whose stamp is earlier than the one before
-it (in the order the recorder received them); `read_bag` reads one run (by default the last), each topic's
+again while the monitor records on. A run starts at each /joint_states whose stamp is more than RUN_STEP_BACK
+earlier than the one before it (in log-time order); `read_bag` reads one run (by default the last), each topic's
 messages by their log times within that run's span, and the sim's /mpc3/sim/run_info that run started with.
 """
 
@@ -321,7 +321,7 @@ def _read_open(reader: Any, path: Path, progress: bool, typestore: Any, run: int
         raise BagError(f"{path}: there is no run {number}: the bag holds {len(spans)} "
                        f"run{'s' if len(spans) > 1 else ''} (the sim's clock went back {len(spans) - 1} times)")
     span = spans[number - 1]
-    picked = {topic: s.within(span.start, span.end) for topic, s in series.items()}
+    picked = series if len(spans) == 1 else {topic: s.within(span.start, span.end) for topic, s in series.items()}
     infos = [info for log, info in sim_infos if span.info_after < log <= span.info_until]
     earlier = [info for log, info in sim_infos if log <= span.info_after]
     sim = infos[-1] if infos else (earlier[-1] if earlier else None)   # a reset sim does not announce itself again
