@@ -273,14 +273,14 @@ TOPICS: tuple[TopicSpec, ...] = (
 )
 
 
-def published_by(*nodes: str) -> tuple[tuple[str, str, QosSpec], ...]:
-    """(topic, type, QoS) of every topic one of `nodes` publishes, a per-track name (track_X) once per track."""
-    out = []
+def published_by(node: str) -> dict[str, TopicSpec]:
+    """Every topic `node` publishes, by name (a per-track name, track_X, once per track), with its spec."""
+    out = {}
     for spec in TOPICS:
-        if spec.publisher in nodes:
+        if spec.publisher == node:
             names = [spec.name.replace("track_X", t) for t in TRACK_NAMES] if "track_X" in spec.name else [spec.name]
-            out += [(name, spec.type, spec.qos) for name in names]
-    return tuple(out)
+            out.update({name: spec for name in names})
+    return out
 
 
 SERVICES: tuple[tuple[str, str, str], ...] = (

@@ -154,7 +154,6 @@ class MonitorNode(Node):
         ]
         if self.recorder is not None:
             self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
-        self._subscribe_suite()
         self._discover()
         self.get_logger().info(
             f"monitoring; network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}; "
@@ -219,17 +218,6 @@ class MonitorNode(Node):
             if not infos:
                 continue  # subscribers only: wait for a publisher to learn its QoS
             self._subscribe(topic, types[0], [i.qos_profile for i in infos])
-
-    def _subscribe_suite(self) -> None:
-        """The sim's and the differential's topics, subscribed at once with the QoS of their contract rather than
-        at the first look for new topics after they appear: a sim started after the monitor steps as soon as the
-        differential answers (having waited for its publishers to match the subscriptions it sees), and what it
-        published before a later subscription would be lost."""
-        for name, type_name, qos in api.published_by(api.SIM_NODE, api.DIFFERENTIAL_NODE):
-            topic = self.resolve_topic_name(name)
-            if not topic.startswith(self.own_prefix) or (self.recorder is None and topic not in self.handlers):
-                continue
-            self._subscribe(topic, type_name, [qos.profile()])
 
     def _subscribe(self, topic: str, type_name: str, offered: list[QoSProfile]) -> None:
         try:

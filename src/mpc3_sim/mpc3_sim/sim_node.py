@@ -58,9 +58,11 @@ IDLE_SPIN = 0.05           # s wall, executor wait while holding or paused
 # sim sees the differential's torque writer before that writer has matched the sim's reader, and a reply
 # written into that gap is lost (volatile). The differential answers a repeated stamp with dt = 0.
 FIRST_REPLY_RESEND = 0.05
-# s wall: before the first step the sim waits until its state publishers have matched every subscription the graph
-# shows (a recorder that subscribed a moment ago would otherwise miss the start), but no longer than this: a
-# subscription whose QoS cannot match (a latched echo of a volatile topic) never does
+# s wall: before the first step the sim waits until every node that the contract names as a subscriber of
+# /joint_states (interfaces.TOPICS: the differential, the monitor) and that is in the graph has subscribed to it,
+# and until its state publishers have matched every subscription the graph shows: a monitor started first looks for
+# new topics every discovery_period (and then subscribes to all it finds at once) and would otherwise miss the
+# start. No longer than this: a subscription whose QoS cannot match (a latched echo of a volatile topic) never does.
 MATCH_WAIT = 2.0
 CENTRELINE_STEP = 0.01     # m between centreline marker points
 
@@ -175,7 +177,8 @@ class SimNode(Node):
         self.pub_pipe = self._publisher(MarkerArray, api.PIPE_MARKERS, LATCHED_QOS)
         self.pub_robot_markers = self._publisher(MarkerArray, api.ROBOT_MARKERS, STREAM_QOS)
         self.state_publishers = (self.pub_clock, self.pub_joints, self.pub_odom, *self.pub_wrench, *self.pub_twist,
-                                 self.pub_progress, self.pub_robot_markers)
+                                 self.pub_progress)
+        self.joint_state_subscribers = frozenset(api.published_by(api.SIM_NODE)[api.JOINT_STATES].subscribers)
         self.pub_diag = self._publisher(sm.DiagnosticArray, api.DIAGNOSTICS, api.DIAGNOSTICS_QOS.profile())
         self.sub_torque = self.create_subscription(sm.JointState, api.TRACK_TORQUE_COMMAND,
                                                    self._on_torque, STREAM_QOS)
@@ -433,9 +436,18 @@ class SimNode(Node):
                 return
 
     def _unmatched_state_topics(self) -> list[str]:
-        """The state topics with a subscription in the graph that their publisher has not matched yet."""
-        return [pub.topic_name for pub in self.state_publishers
-                if pub.get_subscription_count() < self.count_subscribers(pub.topic_name)]
+        """/joint_states while a node of its contract's subscribers is in the graph but has not subscribed to it,
+        and the state topics with a subscription in the graph that their publisher has not matched yet."""
+        ns = self.get_namespace()
+        present = {name for name, node_ns in self.get_node_names_and_namespaces() if node_ns == ns}
+        pending = []
+        for pub in self.state_publishers:
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            awaited = self.joint_state_subscribers & present if pub is self.pub_joints else frozenset()
+            if awaited - {i.node_name for i in infos if i.node_namespace == ns} or \
+                    pub.get_subscription_count() < len(infos):
+                pending.append(pub.topic_name)
+        return pending
 
     def _try_arm(self) -> bool:
         if self.sub_torque.get_publisher_count() > 0 and self.pub_joints.get_subscription_count() > 0:
