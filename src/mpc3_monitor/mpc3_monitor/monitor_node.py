@@ -153,7 +153,7 @@ class MonitorNode(Node):
             self.create_timer(self.params.discovery_period, self._discover, clock=self.steady),
         ]
         if self.recorder is not None:
-            self.timers_.append(self.create_timer(self.params.flush_interval, self._flush, clock=self.steady))
+            self.timers_.append(self.create_timer(self.params.flush_interval, self.flush_bag, clock=self.steady))
         self._discover()
         self.get_logger().info(
             f"monitoring; network and orientation from {self.resolve_topic_name(api.SIM_RUN_INFO)}; "
@@ -245,7 +245,8 @@ class MonitorNode(Node):
             except Exception as exc:  # malformed input: warn, never crash
                 self.log.warn(f"handle:{topic}", f"cannot use a message on {topic}: {first_line(exc)}")
 
-    def _flush(self) -> None:
+    def flush_bag(self) -> None:
+        """Make what is recorded so far durable (every flush_interval, and first thing on SIGINT / SIGTERM)."""
         if self.recorder is None or not self.recorder.is_open:
             return
         try:
@@ -491,6 +492,9 @@ def main(args: list[str] | None = None) -> int:
         while not stop["requested"] and rclpy.ok():
             executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         if rclpy.ok():
+            # durable before the drain: a SIGKILL during it (a second, harder stop) then loses only what the drain
+            # adds, not all since the last periodic flush
+            node.flush_bag()
             drain(node, executor, node.params.drain_timeout)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
