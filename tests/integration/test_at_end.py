@@ -115,6 +115,21 @@ def differential(node_env, tmp_path) -> NodeProcess:
                        params_files=[PARAMS / "differential.yaml"])
 
 
+def recording_monitor(node_env, tmp_path, bag: Path, scenario: str) -> NodeProcess:
+    return NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS / "monitor.yaml"],
+                       parameters={"bag_path": str(bag), "scenario": scenario})
+
+
+def held_still(w: Watcher, seconds: float) -> tuple[float, float, float]:
+    """Once the sim holds the body: where, after checking it stays there (within 1 mm) for `seconds` of sim time."""
+    w.wait(lambda: w.status.get("state") == "held at the exit", 30.0, "the sim to hold the body")
+    held_at = w.position
+    w.sim_seconds_pass(seconds)
+    moved = max(abs(a - b) for a, b in zip(w.position, held_at, strict=True))
+    assert moved < 1e-3, f"the held body moved {moved * 1e3:.2f} mm in {seconds:g} s"
+    return held_at
+
+
 def drive_out(w: Watcher, *procs: NodeProcess) -> None:
     def out() -> bool:
         for p in procs:
@@ -128,18 +143,13 @@ def test_hold_keeps_the_body_at_the_exit_while_the_clock_runs_and_the_bag_record
     from rosbags.rosbag2 import Reader
 
     bag = tmp_path / "bag"
-    monitor = NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS / "monitor.yaml"],
-                          parameters={"bag_path": str(bag), "scenario": "at_end"})
-    with monitor, differential(node_env, tmp_path) as diff, sim(node_env, tmp_path, short_pipe, "hold") as s:
+    with recording_monitor(node_env, tmp_path, bag, "at_end") as monitor, differential(node_env, tmp_path) as diff, \
+            sim(node_env, tmp_path, short_pipe, "hold") as s:
         drive_out(watcher, monitor, diff, s)
-        watcher.wait(lambda: watcher.status.get("state") == "held at the exit", 30.0, "the sim to hold the body")
-        held_at = watcher.position
+        held_at = held_still(watcher, 5.0)                  # the clock runs on, the motor still commanded
         assert held_at[0] > LENGTH, held_at                 # the body's centre is past the exit
-        watcher.sim_seconds_pass(5.0)                       # the clock runs on, the motor still commanded
         status = watcher.fresh_status()
         assert status["state"] == "held at the exit" and status["finished"] == "true", status
-        moved = max(abs(a - b) for a, b in zip(watcher.position, held_at, strict=True))
-        assert moved < 1e-3, f"the held body moved {moved * 1e3:.2f} mm in 5 s"
         assert watcher.finished.count(True) == 1             # published once
         track = api.MONITOR_STATUS_PREFIX + "track_b"
         watcher.wait(lambda: watcher.statuses.get(track) == "finished: the body has left the pipe", 30.0,
@@ -160,16 +170,11 @@ def test_driven_backwards_out_of_the_near_end_the_body_is_held_at_the_entry(node
 
     watcher.command = -W_IN
     bag = tmp_path / "bag"
-    monitor = NodeProcess("mpc3_monitor", "monitor_node", node_env, tmp_path, params_files=[PARAMS / "monitor.yaml"],
-                          parameters={"bag_path": str(bag), "scenario": "backing_out"})
-    with monitor, differential(node_env, tmp_path) as diff, sim(node_env, tmp_path, short_pipe, "hold") as s:
+    with recording_monitor(node_env, tmp_path, bag, "backing_out") as monitor, \
+            differential(node_env, tmp_path) as diff, sim(node_env, tmp_path, short_pipe, "hold") as s:
         drive_out(watcher, monitor, diff, s)
-        watcher.wait(lambda: watcher.status.get("state") == "held at the exit", 30.0, "the sim to hold the body")
-        held_at = watcher.position
+        held_at = held_still(watcher, 2.0)
         assert held_at[0] < 0.0, held_at                     # the body's centre is before the entry (s < 0)
-        watcher.sim_seconds_pass(2.0)
-        moved = max(abs(a - b) for a, b in zip(watcher.position, held_at, strict=True))
-        assert moved < 1e-3, f"the held body moved {moved * 1e3:.2f} mm in 2 s"
         assert "left the near end" in s.log()
         assert s.stop(signal.SIGINT) == 0
         assert diff.stop(signal.SIGINT) == 0
