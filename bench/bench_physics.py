@@ -17,6 +17,11 @@ touches a bend's wall, the body centred and aligned), with how far those rows th
     python bench/bench_physics.py --quick              # mu = 0 only, stops after the elbow
     python bench/bench_physics.py --ensemble 5         # 5 runs per mu: bend errors as mean +- s.d.
     python bench/bench_physics.py --wall-contact exact # the rollers against the exact wall, not the mesh
+    python bench/bench_physics.py --network elbow_horizontal --gravity 0   # another network, weightless
+
+Per bend it also prints the roll over the steady part (the measured mu at its end minus at its start), each
+module's spring compression and each track's normal force: the tug between the modules that rolls the robot in a
+bend out of the vertical (docs/model.md, "Roll in a bend across gravity").
 """
 
 from __future__ import annotations
@@ -34,10 +39,12 @@ from paper_run import (
     front_caster_yaws,
     kim_errors,
     largest_turn,
+    module_loads,
     paper_network,
     paper_robot,
     paper_run,
     section_mu,
+    section_roll,
     steady_section_speeds,
     traversal_faults,
 )
@@ -51,7 +58,9 @@ TURN_FLAG = 0.02     # rad: a larger change within TURN_SPAN is a yaw transition
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="mu = 0 only, up to the end of the elbow")
+    ap.add_argument("--network", default="paper", metavar="NAME",
+                    help="config/networks/NAME.yaml (default paper; the targets are judged in any network)")
+    ap.add_argument("--quick", action="store_true", help="mu = 0 only, up to the end of the second section")
     ap.add_argument("--mu", type=float, nargs="*", help="orientations in deg (default 0 30 60)")
     ap.add_argument("--control-rate", type=float, default=30.0,
                     help="Hz of the torque exchange (default 30: 8 physics steps each, as config/params/sim.yaml)")
@@ -78,7 +87,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--friction-cone", action="store_true",
                     help="Bullet's implicit friction cone instead of the pyramid (docs/model.md, 'Friction pyramid')")
     args = ap.parse_args(argv)
-    network = paper_network()
+    try:
+        network = paper_network(args.network)
+    except (OSError, ConfigError) as exc:
+        ap.error(str(exc))
     try:
         robot = paper_robot(args.overrides)
     except (ValueError, ConfigError) as exc:
@@ -94,12 +106,14 @@ def main(argv: list[str] | None = None) -> int:
     all_ok = True
     ensembles: dict[float, list] = {}
     for mu in mus:
-        probes: list[np.ndarray] = []   # per control step: heading n, b (rad), front caster yaw and needed (rad)
+        # per control step: heading n, b (rad), front caster yaw and needed (rad), spring compression (m) and
+        # normal force (N) of each module
+        probes: list[np.ndarray] = []
 
         def probe(world, _torques, probes=probes) -> None:
             pr = world.progress()
             probes.append(np.concatenate((body_heading_error(world), front_caster_yaws(world),
-                                          front_caster_needed(world, pr.mu, pr.s))))
+                                          front_caster_needed(world, pr.mu, pr.s), *module_loads(world))))
 
         res = paper_run(mu, robot=robot, network=network, settings=settings, control_rate_hz=control, stop_s=stop,
                         each=probe)
@@ -147,9 +161,13 @@ def main(argv: list[str] | None = None) -> int:
                 sel = (res.rows[:, COL_S] > lo) & (res.rows[:, COL_S] < hi)
                 d = diag[sel].mean(axis=0)
                 yaw, need = np.degrees(d[2:5]), np.degrees(d[5:8])
+                squeeze, load = d[8:11] * 1e3, d[11:14]
                 print(f"  {'':18s}body heading off the tangent: n {d[0] * 1e3:+6.1f} b {d[1] * 1e3:+6.1f} mrad;"
                       f" front caster yaw A/B/C {yaw[0]:+5.1f} {yaw[1]:+5.1f} {yaw[2]:+5.1f} deg, rolling on the"
                       f" path needs {need[0]:+5.1f} {need[1]:+5.1f} {need[2]:+5.1f}")
+                print(f"  {'':18s}roll over the steady part {section_roll(res, lo, hi):+5.2f} deg; spring "
+                      f"compression A/B/C {squeeze[0]:4.1f} {squeeze[1]:4.1f} {squeeze[2]:4.1f} mm, normal force "
+                      f"{load[0]:5.1f} {load[1]:5.1f} {load[2]:5.1f} N")
                 turn = largest_turn(res.rows[:, COL_S], diag[:, 1], lo, hi, TURN_SPAN)
                 if turn is not None:
                     change, at = turn

@@ -38,6 +38,7 @@ from mpc3_common.config import ConfigError, load_network, load_robot  # noqa: E4
 from mpc3_common.config.overrides import parse_override, robot_with_overrides  # noqa: E402
 from mpc3_common.config.robot import RobotConfig  # noqa: E402
 from mpc3_common.geometry import PipeNetwork  # noqa: E402
+from mpc3_common.interfaces import MODULE_SLIDE_JOINTS  # noqa: E402
 from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
@@ -245,6 +246,13 @@ def front_caster_needed(world: SimWorld, mu: float, s: float) -> np.ndarray:
     return roller_heading(sec.radius, world.network.inner_radius, mu, x, sec.plane)
 
 
+def module_loads(world: SimWorld) -> tuple[np.ndarray, np.ndarray]:
+    """((3,) m, (3,) N): each module's spring compression and its track's normal force on the wall."""
+    js = world.joint_state()
+    squeeze = np.array([js.position[js.names.index(name)] for name in MODULE_SLIDE_JOINTS])
+    return squeeze, np.array([c.normal_force for c in world.contacts()])
+
+
 def kim_errors(result: PaperRunResult, network: PipeNetwork, half_length: float, measured: bool = False,
                rigid_row: tuple[Sequence[float], float] | None = None
                ) -> list[tuple[int, str, np.ndarray, np.ndarray, np.ndarray]]:
@@ -289,6 +297,16 @@ def section_mu(result: PaperRunResult, lo: float, hi: float) -> float:
     s = result.rows[:, COL_S]
     sel = (s > lo) & (s < hi)
     return math.degrees(float(np.angle(np.exp(1j * result.rows[sel, COL_MU]).mean()))) % 360.0
+
+
+def section_roll(result: PaperRunResult, lo: float, hi: float) -> float:
+    """deg, how far the measured orientation turned while the body centre went from lo to hi (unwrapped)."""
+    s = result.rows[:, COL_S]
+    inside = np.flatnonzero((s > lo) & (s < hi))
+    if len(inside) < 2:
+        return 0.0
+    mu = np.unwrap(result.rows[inside, COL_MU])
+    return math.degrees(float(mu[-1] - mu[0]))
 
 
 def steady_section_speeds(result: PaperRunResult, network: PipeNetwork, half_length: float,
