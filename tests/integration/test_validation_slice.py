@@ -15,7 +15,8 @@ SLICE = (
     ("paper", 210.0, RUNNER, None),       # the passing case closest to the bend target (a member -1.49 % off the band)
     ("paper", 60.0, BY_HAND, None),       # the by-hand start's closest (a member -1.45 % off the band in the U-bend)
     ("short_radius_elbow", 100.0, RUNNER, "R / r = 2.5 elbow: track A -1.74 % from the band, mu drifts -2.4 deg"),
-    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -4.5 deg; track A -1.62 % from the band"),
+    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -4.5 deg (gravity across the bend "
+     "plane, docs/model.md); track A -1.62 % from the band"),
     ("chain_3d", 100.0, RUNNER, "four bends: the robot rolls up to -8.2 deg; the last bend +4.97 % from the band"),
 )
 
