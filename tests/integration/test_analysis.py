@@ -7,6 +7,7 @@ import math
 import os
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import bagfactory as bf
@@ -343,3 +344,26 @@ def test_cli_process_exits_2_without_traceback(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and "no such file or directory" in proc.stderr
+
+
+def test_the_orientation_table_gives_each_sections_roll(tmp_path, paper, network_path):
+    # the run rolls +3 deg along the U-bend (section 3) and holds its orientation elsewhere
+    run = bf.constant_speed_run(paper, math.radians(30.0), V, rate_hz=RATE)
+    start, length = paper.section_starts[3], paper.sections[3].length
+    roll = 3.0 * np.clip((run.s - start) / length, 0.0, 1.0)
+    run = replace(run, mu=np.radians(30.0 + roll))
+    bag = bf.write_bag(tmp_path / "bag", run, bf.run_custom_data(network_path, 30.0))
+    out = tmp_path / "out"
+    assert analyze.main([str(bag), "--no-figures", "--quiet", "--out", str(out)]) == 0
+    rows = _rows(out / "sections.csv")
+    # the steady window: the body (L_R = 0.2 m) inside the bend, the settle margin off both ends
+    inset = 0.1 + AnalysisOptions().settle_margin
+    expected = 3.0 * (length - 2 * inset) / length
+    spacing = 3.0 * 2 * (V / RATE) / length       # the window's first and last samples lie up to one step inside
+    for track in ("track_a", "track_b", "track_c"):
+        assert float(_row(rows, "3 bend", track)["mu_steady_roll_deg"]) == pytest.approx(expected, abs=spacing)
+        assert float(_row(rows, "1 bend", track)["mu_steady_roll_deg"]) == pytest.approx(0.0, abs=1e-6)
+        assert float(_row(rows, "1 bend", track)["mu_steady_mean_deg"]) == pytest.approx(30.0, abs=1e-6)
+    assert float(_row(rows, "3 bend", "track_a")["mu_steady_mean_deg"]) == pytest.approx(31.5, abs=0.05)
+    table = (out / "table.md").read_text()
+    assert "## Orientation" in table and "| 3 bend | 31.5 | +1.5 |" in table

@@ -7,6 +7,7 @@ Its WHOLE window holds the samples whose body centre is in the section (start <=
 ranges for the bends include the transitions, so bends report both. Groups pool the samples of every section
 of one kind (the paper's table has one "straight" and one "bends" row per orientation).
 Means are time-weighted (each sample weighs half the time to its neighbours), so irregular sampling is fine.
+Given the measured orientation, each window also holds its mean direction and how far the robot rolled in it.
 """
 
 from __future__ import annotations
@@ -101,6 +102,28 @@ def spread(x: FloatArray, w: FloatArray) -> Spread:
 
 
 @dataclass(frozen=True)
+class Orientation:
+    """The measured orientation mu over a window (rad): its time-weighted mean direction, in [0, 2 pi), and how
+    far it turned (the roll about the pipe axis: last minus first sample of each contiguous stretch of the window,
+    summed). NaN for an empty window or without an orientation series."""
+
+    mean: float = float("nan")
+    roll: float = float("nan")
+
+
+def window_orientation(mask: BoolArray, weights: FloatArray, angle: FloatArray) -> Orientation:
+    """Orientation of the samples in `mask`: `angle` (N,) rad, unwrapped or not (each stretch is unwrapped)."""
+    idx = np.flatnonzero(mask & np.isfinite(angle))
+    if idx.size == 0:
+        return Orientation()
+    w = weights[idx] if weights[idx].sum() > 0.0 else np.ones(idx.size)
+    mean = float(np.angle(np.sum(w * np.exp(1j * angle[idx])))) % (2.0 * np.pi)
+    stretches = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    roll = sum(float(np.unwrap(angle[run])[-1] - angle[run][0]) for run in stretches)
+    return Orientation(mean, roll)
+
+
+@dataclass(frozen=True)
 class WindowStats:
     """Speeds of the three tracks over one window of samples; arrays are (3,) (NaN where the window is empty)."""
 
@@ -115,6 +138,7 @@ class WindowStats:
     extras_max: dict[str, FloatArray] = field(default_factory=dict)  # maxima of the extra series
     # "raw": of the speeds themselves; other keys: of the speed-like series window_stats was given to spread
     spreads: dict[str, Spread] = field(default_factory=dict)
+    orientation: Orientation = Orientation()   # of the measured mu, when window_stats was given it
 
     @property
     def ape_mean(self) -> float:
@@ -124,17 +148,19 @@ class WindowStats:
 
 def window_stats(mask: BoolArray, weights: FloatArray, speed: FloatArray, theory: FloatArray,
                  extras: Mapping[str, FloatArray] | None = None,
-                 spread_of: Mapping[str, FloatArray] | None = None) -> WindowStats:
+                 spread_of: Mapping[str, FloatArray] | None = None,
+                 angle: FloatArray | None = None) -> WindowStats:
     """Time-weighted mean, min, max and spread of `speed` (N, 3) and mean of `theory` (N, 3) over the samples in
-    `mask`; the means and maxima of `extras`, and the spreads of `spread_of` (other (N, 3) speed series, such as
-    the speeds smoothed)."""
+    `mask`; the means and maxima of `extras`, the spreads of `spread_of` (other (N, 3) speed series, such as
+    the speeds smoothed), and the orientation of `angle` (N,), the measured mu in rad."""
     extras = extras or {}
     series = {"raw": speed, **(spread_of or {})}
     idx = np.flatnonzero(mask)
     nan3 = np.full(speed.shape[-1], np.nan)
     if idx.size == 0:
         return WindowStats(0, 0.0, nan3, nan3, nan3, nan3, nan3, {k: nan3.copy() for k in extras},
-                           {k: nan3.copy() for k in extras}, {k: spread(v[idx], nan3[:0]) for k, v in series.items()})
+                           {k: nan3.copy() for k in extras}, {k: spread(v[idx], nan3[:0]) for k, v in series.items()},
+                           Orientation())
     w = weights[idx]
     if w.sum() <= 0.0:
         w = np.ones_like(w)
@@ -149,6 +175,7 @@ def window_stats(mask: BoolArray, weights: FloatArray, speed: FloatArray, theory
         ape=absolute_percentage_error(sim_mean, th_mean), extras={k: mean(v) for k, v in extras.items()},
         extras_max={k: np.max(v[idx], axis=0) for k, v in extras.items()},
         spreads={k: spread(v[idx], w) for k, v in series.items()},
+        orientation=Orientation() if angle is None else window_orientation(mask, weights, angle),
     )
 
 
@@ -169,28 +196,35 @@ class SectionStats:
 
 def _stats(label: str, kind: str, indices: Sequence[int], steady: BoolArray, whole: BoolArray,
            weights: FloatArray, speed: FloatArray, theory: FloatArray, extras: Mapping[str, FloatArray],
-           spread_of: Mapping[str, FloatArray]) -> SectionStats:
-    return SectionStats(label, kind, tuple(indices), window_stats(steady, weights, speed, theory, extras, spread_of),
-                        window_stats(whole, weights, speed, theory, extras, spread_of))
+           spread_of: Mapping[str, FloatArray], angle: FloatArray | None) -> SectionStats:
+    return SectionStats(label, kind, tuple(indices),
+                        window_stats(steady, weights, speed, theory, extras, spread_of, angle),
+                        window_stats(whole, weights, speed, theory, extras, spread_of, angle))
 
 
 def section_statistics(t: ArrayLike, s: ArrayLike, speed: ArrayLike, theory: ArrayLike,
                        spans: Sequence[SectionSpan], robot_length: float, settle_margin: float = 0.0,
                        extras: Mapping[str, ArrayLike] | None = None,
                        include: ArrayLike | None = None,
-                       spread_of: Mapping[str, ArrayLike] | None = None) -> list[SectionStats]:
+                       spread_of: Mapping[str, ArrayLike] | None = None,
+                       angle: ArrayLike | None = None) -> list[SectionStats]:
     """One SectionStats per section, then one per kind present ("straights", then "bends").
 
     t, s: (N,); speed, theory: (N, 3) track speeds (m/s); extras: other (N, 3) series whose mean per window is
     wanted too (slip ratio, ground speed, spring compression, normal force ...); include: (N,) bool, the
     samples that may enter any window (e.g. leave out the start-up before the robot is up to speed); spread_of:
-    other (N, 3) speed series whose spread per window is wanted beside the speeds' own (WindowStats.spreads).
+    other (N, 3) speed series whose spread per window is wanted beside the speeds' own (WindowStats.spreads);
+    angle: (N,) the measured orientation mu in rad (WindowStats.orientation; a group's roll is the sum of its
+    sections').
     """
     t_a, s_a = np.asarray(t, dtype=float), np.asarray(s, dtype=float)
     speed_a, theory_a = np.asarray(speed, dtype=float), np.asarray(theory, dtype=float)
     extras_a = {k: np.asarray(v, dtype=float) for k, v in (extras or {}).items()}
     spread_a = {k: np.asarray(v, dtype=float) for k, v in (spread_of or {}).items()}
-    for name, a in (("speed", speed_a), ("theory", theory_a), *extras_a.items(), *spread_a.items()):
+    angle_a = None if angle is None else np.asarray(angle, dtype=float)
+    arrays = (("speed", speed_a), ("theory", theory_a), *extras_a.items(), *spread_a.items(),
+              *((("angle", angle_a),) if angle_a is not None else ()))
+    for name, a in arrays:
         if a.shape[0] != t_a.shape[0]:
             raise ValueError(f"{name} has {a.shape[0]} samples, t has {t_a.shape[0]}")
     weights = time_weights(t_a)
@@ -203,7 +237,7 @@ def section_statistics(t: ArrayLike, s: ArrayLike, speed: ArrayLike, theory: Arr
         steady = steady_mask(s_a, span, robot_length, settle_margin) & allowed
         whole = whole_mask(s_a, span, last=k == len(spans) - 1) & allowed
         out.append(_stats(f"{span.index} {span.kind}", span.kind, [span.index], steady, whole, weights,
-                          speed_a, theory_a, extras_a, spread_a))
+                          speed_a, theory_a, extras_a, spread_a, angle_a))
         steady_by_kind[span.kind] = steady_by_kind.get(span.kind, np.zeros_like(steady)) | steady
         whole_by_kind[span.kind] = whole_by_kind.get(span.kind, np.zeros_like(whole)) | whole
         indices_by_kind.setdefault(span.kind, []).append(span.index)
@@ -211,7 +245,7 @@ def section_statistics(t: ArrayLike, s: ArrayLike, speed: ArrayLike, theory: Arr
         if kind in indices_by_kind:
             out.append(_stats(GROUP_LABELS.get(kind, kind + "s"), kind, indices_by_kind[kind],
                               steady_by_kind[kind], whole_by_kind[kind], weights, speed_a, theory_a, extras_a,
-                              spread_a))
+                              spread_a, angle_a))
     return out
 
 

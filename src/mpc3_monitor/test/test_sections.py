@@ -134,3 +134,28 @@ def test_the_spread_of_a_sine_and_of_its_smoothed_copy():
     np.testing.assert_allclose(st.spreads["smoothed"].std, 0.0, atol=1e-12)
     empty = sx.window_stats(np.zeros(t.size, bool), w, speed, speed, spread_of={"smoothed": smooth})
     assert all(np.isnan(getattr(sp, k)).all() for sp in empty.spreads.values() for k in ("std", "p05", "p95"))
+
+
+def test_the_orientation_of_each_window_and_its_roll(paper):
+    # mu 359 deg in the first straight, rolling +4 deg (through 0) along the first bend, then held at 3 deg
+    t, s, theory, speed = _run(paper, 0.0)
+    bend = sx.section_spans(paper)[1]
+    along = np.clip((s - bend.start) / bend.length, 0.0, 1.0)
+    mu = np.radians(359.0 + 4.0 * along) % (2.0 * math.pi)     # wrapped, as a raw angle would be
+    stats = sx.section_statistics(t, s, speed, theory, sx.section_spans(paper), L_R, angle=mu)
+    by_label = {st.label: st.steady.orientation for st in stats}
+    straight, elbow = by_label["0 straight"], by_label["1 bend"]
+    assert math.degrees(straight.mean) == pytest.approx(359.0, abs=1e-9) and straight.roll == pytest.approx(0.0)
+    # the steady window leaves out half the body length at either end: it sees the middle of the roll
+    inside = (bend.length - L_R) / bend.length
+    assert math.degrees(elbow.roll) == pytest.approx(4.0 * inside, rel=1e-2)
+    assert math.degrees(elbow.mean) == pytest.approx(1.0, abs=0.05)       # 359 + 2 deg, across the wrap
+    # a group's roll adds its sections' (the U-bend does not roll)
+    assert by_label["bends"].roll == pytest.approx(elbow.roll + by_label["3 bend"].roll, abs=1e-12)
+    assert by_label["3 bend"].roll == pytest.approx(0.0, abs=1e-12)
+
+
+def test_no_orientation_without_an_angle(paper):
+    t, s, theory, speed = _run(paper, 0.0)
+    stats = sx.section_statistics(t, s, speed, theory, sx.section_spans(paper), L_R)
+    assert all(math.isnan(st.steady.orientation.mean) and math.isnan(st.steady.orientation.roll) for st in stats)

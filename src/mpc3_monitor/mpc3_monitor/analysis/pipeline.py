@@ -385,7 +385,7 @@ def analyze_data(data: BagData, options: AnalysisOptions = AnalysisOptions()) ->
     smoothed = np.column_stack([moving_average(t, tracks.track_speed[:, i], options.smoothing) for i in range(3)])
     stats = sx.section_statistics(t, s, tracks.track_speed, theory, sx.section_spans(network),
                                   params.robot_length, options.settle_margin, extras, include=running,
-                                  spread_of={SMOOTHED: smoothed})
+                                  spread_of={SMOOTHED: smoothed}, angle=data.mu)
     crossings = _crossings(network, params, t, s, data, tracks, smoothed, rates)
     traversal = _traversal(t, s, running, data.velocity, network, params.robot_length, nominal)
     if not traversal.completed:

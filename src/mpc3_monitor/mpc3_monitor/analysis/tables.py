@@ -24,7 +24,7 @@ SECTION_COLUMNS: tuple[str, ...] = (
     "min_mps", "max_mps", "whole_mean_mps", "whole_theory_mps",
     "whole_ape_pct", "whole_min_mps", "whole_max_mps", "ground_mean_mps", "slip_mean", "slip_fraction",
     "drag_fraction", "skid_mean_mps", "slip_distance_m", "friction_work_j", "compression_mean_m",
-    "normal_force_mean_n", "normal_force_max_n",
+    "normal_force_mean_n", "normal_force_max_n", "mu_steady_mean_deg", "mu_steady_roll_deg",
 )
 SUMMARY_COLUMNS: tuple[str, ...] = (
     "bag", "scenario", "drivetrain", "network", "mu_deg", "mu_measured_mean_deg", "nominal_speed_mps",
@@ -102,6 +102,8 @@ def section_rows(result: BagResult) -> list[dict[str, Any]]:
                 "compression_mean_m": steady.extras["compression"][i],
                 "normal_force_mean_n": whole.extras["normal_force"][i],
                 "normal_force_max_n": whole.extras_max["normal_force"][i],
+                "mu_steady_mean_deg": math.degrees(steady.orientation.mean),
+                "mu_steady_roll_deg": math.degrees(steady.orientation.roll),
             })
     return rows
 
@@ -234,8 +236,8 @@ def _track(row: dict[str, Any]) -> str:
     return row["track"].removeprefix("track_").upper()
 
 
-def _signed(value: Any) -> str:
-    text = fmt(value)
+def _signed(value: Any, digits: int = 2) -> str:
+    text = fmt(value, 1, digits)
     return text if text == "-" or text.startswith("-") else "+" + text
 
 
@@ -272,12 +274,39 @@ def contact_markdown(result: BagResult) -> str:
     return markdown_table(header, body)
 
 
+def angle_difference_deg(a: float, b: float) -> float:
+    """deg, a - b wrapped to (-180, 180] (NaN if either is)."""
+    d = (a - b) % 360.0
+    return d - 360.0 if d > 180.0 else d
+
+
+def orientation_markdown(result: BagResult) -> str:
+    """Per section and group: the measured orientation's mean over the steady window, how far it is off the
+    theory's, and how far the robot rolled about the pipe axis in the window (a group: over its sections)."""
+    header = ["section", "measured mu (deg)", "off the theory's (deg)", "roll in the window (deg)"]
+    theory_mu = mu_degrees(result)
+    body = []
+    for st in result.stats:
+        o = st.steady.orientation
+        mean = math.degrees(o.mean)
+        label = f"**{st.label}**" if st.is_group else st.label
+        body.append([label, fmt(mean, 1, 1), _signed(angle_difference_deg(mean, theory_mu), 1),
+                     _signed(math.degrees(o.roll), 2)])
+    return markdown_table(header, body)
+
+
 SPEED_LEGEND = (
     "Means over each section's steady window (the whole body inside it), the worst track first: in a bend by its "
     "distance from the band between Kim et al.'s law (contact at the track's middle) and the rigid-row law "
     "(contact under the touching rollers), both at the run's orientation and v; a speed inside the band is no "
     "error. sd and 5-95 %: the spread of the 30 Hz samples over the steady window, raw and after a centred moving "
     "average; the bends' whole min-max includes the entry and exit.")
+
+
+ORIENTATION_LEGEND = (
+    "The orientation mu measured from the body's pose (track A's angle from the local frame's n) over each "
+    "section's steady window: its mean, how far that is off the orientation the theory takes, and how far the "
+    "robot rolled about the pipe axis while in the window.")
 
 
 def summary_markdown(result: BagResult) -> str:
@@ -304,7 +333,8 @@ def summary_markdown(result: BagResult) -> str:
 
 def bag_markdown(result: BagResult) -> str:
     text = (f"# {result.name}\n\n{summary_markdown(result)}\n\n## Track speeds\n\n{SPEED_LEGEND}\n\n"
-            f"{speed_markdown(result)}\n\n## Contact\n\n{contact_markdown(result)}\n")
+            f"{speed_markdown(result)}\n\n## Orientation\n\n{ORIENTATION_LEGEND}\n\n{orientation_markdown(result)}\n\n"
+            f"## Contact\n\n{contact_markdown(result)}\n")
     if result.crossings:
         text += f"\n## Wall features\n\n{FEATURE_LEGEND}\n\n{feature_markdown(result)}\n"
     return text
