@@ -45,7 +45,7 @@ from paper_run import (
     traversal_faults,
 )
 
-from mpc3_common.kinematics import contact_band_error
+from mpc3_common.kinematics import angle_difference_deg, contact_band_error
 
 STRAIGHT_TOL, BEND_TOL, MU_TOL_DEG = 1.0, 1.5, 2.0      # %, %, deg
 MU_STEP, MEMBER_MU_STEP, MEMBER_S_STEP = 15.0, 0.1, 1e-4  # deg, deg, m
@@ -107,7 +107,7 @@ class SectionVerdict:
         return int(np.argmax(np.abs(self.error_band)))
 
     def mu_drift(self, commanded_deg: float) -> float:
-        return angle_difference(self.mu_deg, commanded_deg)
+        return angle_difference_deg(self.mu_deg, commanded_deg)
 
     def passes(self, commanded_deg: float) -> bool:
         tol = STRAIGHT_TOL if self.kind == "straight" else BEND_TOL
@@ -126,12 +126,6 @@ class MemberResult:
     @property
     def passed(self) -> bool:
         return not self.faults and all(s.passes(self.member.mu_deg) for s in self.sections)
-
-
-def angle_difference(a_deg: float, b_deg: float) -> float:
-    """deg, a - b wrapped to (-180, 180]."""
-    d = (a_deg - b_deg) % 360.0
-    return d - 360.0 if d > 180.0 else d
 
 
 def members_of(network: str, mu_deg: float, count: int, start: str = RUNNER,

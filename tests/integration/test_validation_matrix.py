@@ -13,16 +13,9 @@ from validation_matrix import (
     MemberResult,
     SectionVerdict,
     all_members,
-    angle_difference,
     members_of,
     render,
 )
-
-
-@pytest.mark.parametrize(("a", "b", "d"), [(359.0, 1.0, -2.0), (1.0, 359.0, 2.0), (180.0, 0.0, 180.0),
-                                           (45.4, 45.0, 0.4)])
-def test_the_orientation_drift_wraps_around(a, b, d):
-    assert angle_difference(a, b) == pytest.approx(d)
 
 
 def test_the_ensemble_is_spread_symmetrically_about_the_nominal_insertion():

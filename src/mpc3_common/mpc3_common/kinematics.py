@@ -28,6 +28,12 @@ def track_angles(mu: float) -> np.ndarray:
     return float(mu) + TRACK_SPACING * np.arange(3)
 
 
+def angle_difference_deg(a: float, b: float) -> float:
+    """deg, a - b wrapped to (-180, 180] (NaN if either is): how far orientation a is off orientation b."""
+    d = (a - b) % 360.0
+    return d - 360.0 if d > 180.0 else d
+
+
 def track_path_radius(bend_radius: float, contact_radius: float, mu: float, plane: float = 0.0) -> np.ndarray:
     """(3,) radius of curvature of each track's contact path on the wall of a bend: R - r cos(mu_i - theta)."""
     if not bend_radius > 0.0:

@@ -14,6 +14,7 @@ from mpc3_common.config import config_dir, load_network
 from mpc3_common.geometry import PipeNetwork
 from mpc3_common.interfaces import TRACK_NAMES
 from mpc3_common.kinematics import (
+    angle_difference_deg,
     contact_band_error,
     kim_track_speeds,
     mean_track_speed,
@@ -210,3 +211,13 @@ def test_a_speed_inside_the_contact_band_is_no_error_and_beyond_it_counts_from_t
     np.testing.assert_allclose(contact_band_error(measured, kim, rigid), [0.0, 1.0, -1.0])
     np.testing.assert_allclose(contact_band_error(measured, rigid, kim), [0.0, 1.0, -1.0])     # either order
     assert np.isnan(contact_band_error([np.nan], [0.05], [0.05])).all()
+
+
+@pytest.mark.parametrize(("a", "b", "d"), [(359.0, 1.0, -2.0), (1.0, 359.0, 2.0), (180.0, 0.0, 180.0),
+                                           (45.4, 45.0, 0.4), (-90.0, 270.0, 0.0)])
+def test_an_orientation_difference_wraps_around(a, b, d):
+    assert angle_difference_deg(a, b) == pytest.approx(d, abs=1e-12)
+
+
+def test_an_orientation_difference_with_nan_is_nan():
+    assert math.isnan(angle_difference_deg(math.nan, 10.0))

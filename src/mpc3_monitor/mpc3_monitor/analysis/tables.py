@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from mpc3_common.interfaces import TRACK_NAMES
-from mpc3_common.kinematics import contact_band_error
+from mpc3_common.kinematics import angle_difference_deg, contact_band_error
 
 from .pipeline import RIGID_THEORY, SMOOTHED, BagResult
 
@@ -272,12 +272,6 @@ def contact_markdown(result: BagResult) -> str:
              fmt(row["slip_distance_m"], 1000, 1), fmt(row["friction_work_j"], 1, 3),
              fmt(row["compression_mean_m"], 1000)] for row in section_rows(result)]
     return markdown_table(header, body)
-
-
-def angle_difference_deg(a: float, b: float) -> float:
-    """deg, a - b wrapped to (-180, 180] (NaN if either is)."""
-    d = (a - b) % 360.0
-    return d - 360.0 if d > 180.0 else d
 
 
 def orientation_markdown(result: BagResult) -> str:
