@@ -29,6 +29,8 @@ robot:
       damping: 20.0          # N s/m: about 0.3 of critical for a 0.2 kg module on 5.6 N/mm
       max_compression: 0.016 # paper; tilt limit derived from it: atan(16 mm / 160 mm roller span) = 5.71 deg
       tilt_damping: 0.1      # N m s/rad
+      # N m: a plain pivot under the module's 30-50 N, mu r N = 0.25 x 10 mm x 40 N (docs/model.md, "Tilt friction")
+      tilt_friction: 0.1
     track:
       roller_count: 3        # the paper's Adams simplification (10 contact regions reduced to 3)
       roller_radius: 0.040   # = D_s / 2, so roller surface speed = track speed

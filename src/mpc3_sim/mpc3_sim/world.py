@@ -287,6 +287,12 @@ class SimWorld:
         all_joints = list(range(p.getNumJoints(rid, physicsClientId=c)))
         p.setJointMotorControlArray(rid, all_joints, p.VELOCITY_CONTROL, forces=[0.0] * len(all_joints),
                                     physicsClientId=c)
+        # Dry friction of the tilt as Bullet's zero-speed motor limited to it: solved with the contacts, it holds
+        # below the limit and slides at it (a friction torque applied explicitly would chatter about zero speed).
+        tilt_friction = self.robot.module.spring.tilt_friction
+        if tilt_friction > 0.0:
+            p.setJointMotorControlArray(rid, self._tilts, p.VELOCITY_CONTROL, targetVelocities=[0.0] * 3,
+                                        forces=[tilt_friction] * 3, physicsClientId=c)
         t = self.robot.module.track
         for link in [-1, *all_joints]:
             p.changeDynamics(rid, link, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,

@@ -28,6 +28,7 @@ class SpringConfig(StrictModel):
     damping: NonNegative         # N s/m, viscous friction of the sliding linkages
     max_compression: Length      # m, the stopper (paper: 16 mm)
     tilt_damping: NonNegative    # N m s/rad, viscous friction of the front/rear asymmetric compression
+    tilt_friction: NonNegative = 0.0   # N m, dry (Coulomb) friction of the tilt; 0: none
 
 
 class RollerYawConfig(StrictModel):
