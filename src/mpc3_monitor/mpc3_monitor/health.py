@@ -8,6 +8,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+# s: sim times are whole nanoseconds, but as floats a span of exactly the window (5 s of 30 Hz samples) comes out a
+# few 1e-15 s either side of it, depending on how each stamp was converted; spans within this count as equal
+TIME_TOLERANCE = 1e-6
 
 
 @dataclass
@@ -57,7 +60,7 @@ class StallWatch:
     @property
     def stalled(self) -> bool:
         return (self.anchor is not None and self.last is not None
-                and self.last[0] - self.anchor[0] >= self.window)
+                and self.last[0] - self.anchor[0] >= self.window - TIME_TOLERANCE)
 
 
 @dataclass

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from mpc3_monitor.health import ERROR, OK, STALE, WARN, ContactLossWatch, PeerWatch, StallWatch, track_level
 from mpc3_monitor.metrics import ContactState
 
@@ -95,3 +97,15 @@ def test_qos_adaptation_and_conversion():
     assert (r.deadline.sec, r.deadline.nsec) == (9223372036, 854775807)
     assert message_class("sensor_msgs/msg/JointState").__name__ == "JointState"
     assert is_hidden("/_internal/x") and not is_hidden("/mpc3/progress")
+
+
+
+@pytest.mark.parametrize("anchor_stamp", [12.133333333, 12.133333333000001])
+def test_a_span_of_exactly_the_window_is_a_stall_however_its_stamps_were_rounded(anchor_stamp):
+    """On a 30 Hz grid, 150 samples span the 5 s window exactly; as floats the span comes out 5.0 or
+    4.999999999999998 depending on how the stamps were converted, and both must give the same verdict (the
+    runner's, from /mpc3/progress, and the analysis's, from the bag)."""
+    w = StallWatch(distance=0.005, window=5.0)
+    w.update(anchor_stamp, 0.5555, commanded=True)
+    w.update(17.133333333, 0.5573, commanded=True)
+    assert w.stalled
