@@ -52,6 +52,8 @@ def _write(tmp_path, mutate):
 
 @pytest.mark.parametrize(("mutate", "key", "reason"), [
     (lambda d: d["module"]["spring"].update(stiffness=-1.0), "robot.module.spring.stiffness", "greater than 0"),
+    (lambda d: d["module"]["spring"].update(tilt_friction=-0.1), "robot.module.spring.tilt_friction",
+     "greater than or equal to 0"),
     (lambda d: d["module"]["track"].update(roller_count=1), "robot.module.track.roller_count", "greater than"),
     (lambda d: d["body"].update(colour="red"), "robot.body.colour", "unknown key"),
     (lambda d: d["module"].pop("spring"), "robot.module.spring", "missing key"),

@@ -376,3 +376,33 @@ def test_the_robot_settles_with_its_tracks_held_and_reports_the_holding_torques(
     with SimWorld(ROBOT, paper, 30.0, WorldSettings(settle_time=0.0)) as w:
         w.step([0.0, 0.0, 0.0], 8)
         assert np.all(w.track_speeds() < -0.05)
+
+
+
+def with_tilt_friction(torque: float):
+    spring = ROBOT.module.spring.model_copy(update={"tilt_friction": torque})
+    return ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"spring": spring})})
+
+
+def tilt_rates(robot, paper) -> np.ndarray:
+    """(steps, 3) rad/s, each module's tilt rate over 1 s of driving through the mu = 60 elbow."""
+    with SimWorld(robot, paper, 60.0, start_s=0.85) as w:
+        servo = MeanAngleServo()
+        servo.drive(w, 0.2)
+        slots = [w.joint_names.index(f"module_{x}_tilt") for x in "abc"]
+        rates: list[np.ndarray] = []
+        servo.drive(w, 1.0, each=lambda world: rates.append(world.joint_state().velocity[slots]))
+    return np.array(rates)
+
+
+def test_the_tilts_dry_friction_holds_it_through_the_rings_snags(paper):
+    """In the mu = 60 elbow the rings' snags rock every frictionless tilt; with the shipped 0.1 N m of dry
+    friction A's and C's tilts (on their middle rollers) stand still and B's (on its casters, on the outer wall)
+    rocks far less."""
+    assert ROBOT.module.spring.tilt_friction == pytest.approx(0.1)     # robot.yaml: the shipped robot has it
+    free = tilt_rates(with_tilt_friction(0.0), paper)
+    held = tilt_rates(ROBOT, paper)
+    still = 1e-3                                                        # rad/s
+    assert np.all(np.mean(np.abs(free[:, [0, 2]]) < still, axis=0) < 0.2)
+    assert np.all(np.mean(np.abs(held[:, [0, 2]]) < still, axis=0) > 0.95)
+    assert np.sqrt(np.mean(held[:, 1] ** 2)) < np.sqrt(np.mean(free[:, 1] ** 2)) / 3.0
