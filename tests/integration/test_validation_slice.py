@@ -12,12 +12,12 @@ pytestmark = pytest.mark.slow
 
 # (network, mu in deg, start, known miss or None): the worst cases of the matrix, and its closest pass
 SLICE = (
-    ("paper", 210.0, RUNNER, None),       # the passing case closest to the bend target (a member -1.49 % off the band)
-    ("paper", 60.0, BY_HAND, None),       # the by-hand start's closest (a member -1.45 % off the band in the U-bend)
-    ("short_radius_elbow", 100.0, RUNNER, "R / r = 2.5 elbow: track A -1.74 % from the band, mu drifts -2.4 deg"),
-    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -4.5 deg (gravity across the bend "
-     "plane, docs/model.md); track A -1.62 % from the band"),
-    ("chain_3d", 100.0, RUNNER, "four bends: the robot rolls up to -8.2 deg; the last bend +4.97 % from the band"),
+    ("paper", 60.0, RUNNER, None),        # the passing case closest to the bend target (a member -1.49 % off the band)
+    ("paper", 210.0, BY_HAND, None),      # the by-hand start's closest (a member -1.50 % off the band in the U-bend)
+    ("short_radius_elbow", 100.0, RUNNER, "R / r = 2.5 elbow: mu drifts -2.1 deg; track B +1.44 % from the band"),
+    ("inclined_u_bend", 100.0, RUNNER, "U-bend: the robot rolls -4.6 deg (gravity across the bend "
+     "plane, docs/model.md); track A -1.63 % from the band"),
+    ("chain_3d", 100.0, RUNNER, "four bends: the robot rolls up to -8.5 deg; the last bend +4.55 % from the band"),
 )
 
 def _case(network: str, mu: float, start: str, miss: str | None):
