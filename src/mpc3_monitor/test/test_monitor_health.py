@@ -99,7 +99,6 @@ def test_qos_adaptation_and_conversion():
     assert is_hidden("/_internal/x") and not is_hidden("/mpc3/progress")
 
 
-
 @pytest.mark.parametrize("anchor_stamp", [12.133333333, 12.133333333000001])
 def test_a_span_of_exactly_the_window_is_a_stall_however_its_stamps_were_rounded(anchor_stamp):
     """On a 30 Hz grid, 150 samples span the 5 s window exactly; as floats the span comes out 5.0 or

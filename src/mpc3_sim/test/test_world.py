@@ -10,7 +10,7 @@ import pytest
 
 from mpc3_common.config import config_dir, load_network, load_robot
 from mpc3_common.geometry import PipeNetwork
-from mpc3_sim.robot_model import geared_rollers
+from mpc3_sim.robot_model import MODULES, geared_rollers
 from mpc3_sim.world import SimWorld, WorldSettings, body_wall_reach
 
 ROBOT = load_robot(config_dir() / "robot.yaml")
@@ -378,7 +378,6 @@ def test_the_robot_settles_with_its_tracks_held_and_reports_the_holding_torques(
         assert np.all(w.track_speeds() < -0.05)
 
 
-
 def with_tilt_friction(torque: float):
     spring = ROBOT.module.spring.model_copy(update={"tilt_friction": torque})
     return ROBOT.model_copy(update={"module": ROBOT.module.model_copy(update={"spring": spring})})
@@ -389,7 +388,7 @@ def tilt_rates(robot, paper) -> np.ndarray:
     with SimWorld(robot, paper, 60.0, start_s=0.85) as w:
         servo = MeanAngleServo()
         servo.drive(w, 0.2)
-        slots = [w.joint_names.index(f"module_{x}_tilt") for x in "abc"]
+        slots = [w.joint_names.index(m.tilt) for m in MODULES]
         rates: list[np.ndarray] = []
         servo.drive(w, 1.0, each=lambda world: rates.append(world.joint_state().velocity[slots]))
     return np.array(rates)
