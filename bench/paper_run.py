@@ -42,6 +42,7 @@ from mpc3_common.interfaces import MODULE_SLIDE_JOINTS  # noqa: E402
 from mpc3_common.kinematics import roller_heading, theoretical_track_speeds  # noqa: E402
 from mpc3_differential.drivetrains import Drivetrain, make_drivetrain  # noqa: E402
 from mpc3_differential.params import SPECS, check, drivetrain_params  # noqa: E402
+from mpc3_monitor.sections import Orientation, window_orientation  # noqa: E402
 from mpc3_sim.robot_model import MODULES, yawed_rollers  # noqa: E402
 from mpc3_sim.sim_messages import quaternion_matrix  # noqa: E402
 from mpc3_sim.world import WALL_CONTACTS, SimWorld, WorldSettings  # noqa: E402
@@ -292,21 +293,21 @@ def largest_turn(s: np.ndarray, angle: np.ndarray, lo: float, hi: float, span: f
     return float(change[k]), float(ss[k])
 
 
+def _section_orientation(result: PaperRunResult, lo: float, hi: float) -> Orientation:
+    """The measured orientation while the body centre is in (lo, hi), every control step weighed alike."""
+    s = result.rows[:, COL_S]
+    return window_orientation((s > lo) & (s < hi), np.ones(s.shape), result.rows[:, COL_MU])
+
+
 def section_mu(result: PaperRunResult, lo: float, hi: float) -> float:
     """deg, circular mean of the measured orientation while the body centre is in (lo, hi)."""
-    s = result.rows[:, COL_S]
-    sel = (s > lo) & (s < hi)
-    return math.degrees(float(np.angle(np.exp(1j * result.rows[sel, COL_MU]).mean()))) % 360.0
+    return math.degrees(_section_orientation(result, lo, hi).mean)
 
 
 def section_roll(result: PaperRunResult, lo: float, hi: float) -> float:
-    """deg, how far the measured orientation turned while the body centre went from lo to hi (unwrapped)."""
-    s = result.rows[:, COL_S]
-    inside = np.flatnonzero((s > lo) & (s < hi))
-    if len(inside) < 2:
-        return 0.0
-    mu = np.unwrap(result.rows[inside, COL_MU])
-    return math.degrees(float(mu[-1] - mu[0]))
+    """deg, how far the measured orientation turned while the body centre went from lo to hi; 0 with no sample."""
+    roll = _section_orientation(result, lo, hi).roll
+    return 0.0 if math.isnan(roll) else math.degrees(roll)
 
 
 def steady_section_speeds(result: PaperRunResult, network: PipeNetwork, half_length: float,
